@@ -1,0 +1,3 @@
+from matrol.cli import main
+
+raise SystemExit(main())
