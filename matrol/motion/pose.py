@@ -1,0 +1,160 @@
+r"""Poses ("frames"): 7-vectors [x y z qw qx qy qz] and 4x4 homogeneous matrices.
+
+A pose is the tool's position p and orientation q (unit quaternion, scalar first) in the
+robot base frame, i.e. the homogeneous transform
+
+    T = [[R(q), p], [0 0 0 1]].
+
+Composition is matrix product, T_a T_b: p = p_a + R_a p_b, q = q_a (x) q_b; the inverse
+is p = -R^T p_a, q = conj(q_a).
+
+MatRoL offsets (docs/conventions.md):
+
+- `F + d`, base coordinates: p' = p + d[:3]; a 6-vector also turns the tool by
+  roll-pitch-yaw about axes parallel to the base, about the tool point:
+  R' = R_rpy(d[3:]) R.
+- `TDEPART d`, tool coordinates: p' = p + R d[:3] (+z toward the object); a 6-vector
+  also turns about the tool's own axes: R' = R R_rpy(d[3:]). This is T T_d.
+
+Poses given by the user are normalised but keep their quaternion's sign; poses computed
+here (compose, inverse, offsets, from matrices) have w >= 0.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from matrol.motion.rotations import (
+    matrix_to_quat,
+    quat_angle,
+    quat_mul,
+    quat_normalize,
+    quat_to_matrix,
+    rpy_to_quat,
+)
+
+Array = NDArray[np.float64]
+
+# Largest |R^T R - I| entry (and |det R - 1|) accepted as a rotation: hand-typed
+# matrices with 4 significant digits pass, a scaled or sheared one does not.
+ROTATION_TOL = 1e-3
+
+
+def _pose(p: ArrayLike, q: Array) -> Array:
+    """Concatenate a position and a quaternion, the quaternion canonicalised to w >= 0."""
+    out = np.empty(7)
+    out[:3] = p
+    out[3:] = -q if q[0] < 0.0 else q
+    return out
+
+
+def pose_to_matrix(pose: ArrayLike) -> Array:
+    """4x4 homogeneous transform of a pose (its quaternion normalised)."""
+    pose = np.asarray(pose, dtype=float)
+    T = np.eye(4)
+    T[:3, :3] = quat_to_matrix(pose[3:])
+    T[:3, 3] = pose[:3]
+    return T
+
+
+def matrix_to_pose(T: ArrayLike, tol: float = ROTATION_TOL) -> Array:
+    """Pose of a 4x4 (or 3x4) homogeneous transform.
+
+    Raises ValueError unless the rotation block is orthonormal with det +1 within `tol`
+    (and a 4x4's last row is [0 0 0 1]); small deviations are projected away by the
+    quaternion's normalisation.
+    """
+    T = np.asarray(T, dtype=float)
+    if T.shape not in ((4, 4), (3, 4)):
+        raise ValueError(f"a homogeneous transform is 4x4 or 3x4, got shape {T.shape}")
+    if not np.all(np.isfinite(T)):
+        raise ValueError("homogeneous transform has non-finite entries")
+    if T.shape == (4, 4) and np.max(np.abs(T[3] - (0.0, 0.0, 0.0, 1.0))) > tol:
+        raise ValueError(f"last row of a homogeneous transform must be [0 0 0 1], got {T[3]}")
+    R = T[:3, :3]
+    ortho = float(np.max(np.abs(R.T @ R - np.eye(3))))
+    det = float(np.linalg.det(R))
+    if ortho > tol or abs(det - 1.0) > tol:
+        raise ValueError(
+            f"not a proper rotation: max |R^T R - I| = {ortho:.3g}, det R = {det:.6g} "
+            f"(tolerance {tol:g}); a reflection or a scaled matrix is not an orientation"
+        )
+    return _pose(T[:3, 3], matrix_to_quat(R))
+
+
+def as_pose(value: ArrayLike) -> Array:
+    """A pose from a 7-vector (quaternion normalised, sign kept), a 4x4 or a 3x4 matrix.
+
+    Always returns a new float64 array. Raises ValueError for any other shape, non-finite
+    entries, a zero quaternion or an improper rotation matrix.
+    """
+    v = np.asarray(value, dtype=float)
+    if v.shape in ((4, 4), (3, 4)):
+        return matrix_to_pose(v)
+    if v.shape != (7,):
+        raise ValueError(f"a pose is [x y z qw qx qy qz] or a 4x4/3x4 matrix, got shape {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"pose has non-finite entries: {v}")
+    out = v.copy()
+    out[3:] = quat_normalize(v[3:])
+    return out
+
+
+def pose_compose(a: ArrayLike, b: ArrayLike) -> Array:
+    """a then b, expressed like T_a T_b: b's pose read in a's frame."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    return _pose(a[:3] + quat_to_matrix(a[3:]) @ b[:3], quat_normalize(quat_mul(a[3:], b[3:])))
+
+
+def pose_inverse(a: ArrayLike) -> Array:
+    """The inverse transform: pose_compose(a, pose_inverse(a)) is the identity."""
+    a = np.asarray(a, dtype=float)
+    q = quat_normalize(a[3:])
+    q[1:] = -q[1:]
+    return _pose(-(quat_to_matrix(q) @ a[:3]), q)
+
+
+def _offset(d: ArrayLike) -> tuple[Array, Array | None]:
+    """Split an offset into translation and (for a 6-vector) the rpy quaternion."""
+    d = np.asarray(d, dtype=float).ravel()
+    if d.shape == (3,):
+        return d, None
+    if d.shape == (6,):
+        return d[:3], rpy_to_quat(float(d[3]), float(d[4]), float(d[5]))
+    raise ValueError(f"an offset is [dx dy dz] or [dx dy dz roll pitch yaw], got {d.size} values")
+
+
+def offset_base(pose: ArrayLike, d: ArrayLike) -> Array:
+    """MatRoL `F + d`: translate in base coordinates; rpy about base-parallel axes."""
+    pose = np.asarray(pose, dtype=float)
+    t, q_rpy = _offset(d)
+    q = quat_normalize(pose[3:])
+    return _pose(pose[:3] + t, q if q_rpy is None else quat_normalize(quat_mul(q_rpy, q)))
+
+
+def offset_tool(pose: ArrayLike, d: ArrayLike) -> Array:
+    """MatRoL `TDEPART d`: translate by R d (tool coordinates); rpy about tool axes."""
+    pose = np.asarray(pose, dtype=float)
+    t, q_rpy = _offset(d)
+    q = quat_normalize(pose[3:])
+    p = pose[:3] + quat_to_matrix(q) @ t
+    return _pose(p, q if q_rpy is None else quat_normalize(quat_mul(q, q_rpy)))
+
+
+def pose_error(a: ArrayLike, b: ArrayLike) -> tuple[float, float]:
+    """(position distance in m, rotation angle in rad between the orientations)."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    return float(np.linalg.norm(a[:3] - b[:3])), quat_angle(
+        quat_normalize(a[3:]), quat_normalize(b[3:])
+    )
+
+
+def quat_norm_error(pose: ArrayLike) -> float:
+    """| |q| - 1 | of a pose's quaternion as written (lint warns above 0.01)."""
+    q = np.asarray(pose, dtype=float)[3:7]
+    return abs(math.sqrt(float(q @ q)) - 1.0)
