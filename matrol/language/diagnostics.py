@@ -1,0 +1,136 @@
+"""Diagnostics: a code, a message, the span, a hint; rendered for people and for machines.
+
+The text form follows rustc and ruff:
+
+    prog.mrl:4:6: error[E101]: unexpected ')'
+      |
+    4 | MOVE )
+      |      ^ expected a pose expression
+      = hint: ...
+
+The JSON form is a list of {path, line, col, end_line, end_col, severity, code,
+message}. Colour (rich) is added by the CLI, not here.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from enum import Enum
+
+from matrol.language.ast import Span
+
+
+class Severity(str, Enum):
+    ERROR = "error"
+    WARNING = "warning"
+
+
+# Every code matrol emits, with what it means (docs/language.md lists them too).
+CODES: dict[str, str] = {
+    "E001": "syntax error",
+    "E002": "unterminated string or bracket",
+    "E003": "a keyword used as a name",
+    "E004": "file cannot be read",
+    "E101": "GOSUB or GOTO to an undefined label",
+    "E102": "duplicate LABEL",
+    "E103": "RETURN reachable outside a subroutine",
+    "E104": "use of an undefined frame",
+    "E105": "FOR variable and NEXT variable differ",
+    "E106": "SPEED or ACC outside (0, 1]",
+    "E107": "`!` block is not valid Python",
+    "E108": "frame the robot cannot reach",
+    "E109": "unknown TRAJECTORY mode",
+    "E110": "malformed pose",
+    "E111": "included file not found or cyclic",
+    "W201": "subroutine falls through into the next label",
+    "W202": "unreachable code",
+    "W203": "quaternion is not unit length",
+    "W204": "GLOBAL never used",
+    "W205": "variable used before it is assigned",
+    "R001": "runtime error",
+    "R002": "safety stop",
+    "R003": "time limit reached",
+}
+
+
+@dataclass(frozen=True, slots=True)
+class Diagnostic:
+    severity: Severity
+    code: str
+    message: str
+    span: Span
+    label: str = ""
+    """Short text under the caret (what was expected there)."""
+    hint: str = ""
+    """What to do about it."""
+
+    @property
+    def is_error(self) -> bool:
+        return self.severity is Severity.ERROR
+
+    def as_json(self) -> dict:
+        return {
+            "path": self.span.path,
+            "line": self.span.line,
+            "col": self.span.col,
+            "end_line": self.span.end_line,
+            "end_col": self.span.end_col,
+            "severity": self.severity.value,
+            "code": self.code,
+            "message": self.message,
+        }
+
+    def render(self, source: str | None) -> str:
+        """The rustc-style text block: header, source line with caret, hint."""
+        head = f"{self.span}: {self.severity.value}[{self.code}]: {self.message}"
+        lines = [head]
+        text = _source_line(source, self.span.line)
+        if text is not None:
+            gutter = str(self.span.line)
+            pad = " " * len(gutter)
+            col = max(self.span.col, 1)
+            width = 1
+            if self.span.end_line == self.span.line and self.span.end_col > col:
+                width = self.span.end_col - col
+            width = max(1, min(width, max(1, len(text) - col + 1)))
+            caret = " " * (col - 1) + "^" * width
+            lines.append(f"{pad} |")
+            lines.append(f"{gutter} | {text}")
+            lines.append(f"{pad} | {caret}" + (f" {self.label}" if self.label else ""))
+        if self.hint:
+            lines.append(f"{' ' * len(str(self.span.line))} = hint: {self.hint}")
+        return "\n".join(lines)
+
+
+def _source_line(source: str | None, line: int) -> str | None:
+    if source is None or line < 1:
+        return None
+    lines = source.splitlines()
+    if line > len(lines):
+        return None
+    return lines[line - 1].expandtabs(1)
+
+
+class MatrolError(Exception):
+    """A MatRoL-level failure carrying its diagnostics (never shown as a traceback)."""
+
+    def __init__(self, diagnostics: list[Diagnostic], source: str | None = None):
+        self.diagnostics = diagnostics
+        self.source = source
+        super().__init__(diagnostics[0].message if diagnostics else "matrol error")
+
+    def render(self) -> str:
+        return "\n".join(d.render(self.source) for d in self.diagnostics)
+
+
+def to_json(diagnostics: list[Diagnostic]) -> str:
+    return json.dumps([d.as_json() for d in diagnostics], indent=2)
+
+
+def error(code: str, message: str, span: Span, label: str = "", hint: str = "") -> Diagnostic:
+    return Diagnostic(Severity.ERROR, code, message, span, label, hint)
+
+
+def warning(code: str, message: str, span: Span, label: str = "", hint: str = "") -> Diagnostic:
+    return Diagnostic(Severity.WARNING, code, message, span, label, hint)
