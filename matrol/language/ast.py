@@ -327,9 +327,7 @@ def child_expressions(node: Expr | Stmt):
             for item in value:
                 if isinstance(item, Expr):
                     yield item
-                elif isinstance(item, list):
-                    yield from (e for e in item if isinstance(e, Expr))
-                elif isinstance(item, tuple):
+                elif isinstance(item, (list, tuple)):  # matrix rows, IF branches
                     yield from (e for e in item if isinstance(e, Expr))
 
 

@@ -247,9 +247,7 @@ def _syntax_diagnostic(exc: UnexpectedInput, text: str, path: str) -> Diagnostic
 
 
 _BLOCK_CLOSERS = {"UNTIL": "REPEAT", "NEXT": "FOR", "ENDIF": "IF", "ELSE": "IF", "ELSEIF": "IF"}
-_OPENER = re.compile(
-    r"^\s*(?:(REPEAT)\b|(FOR)\b|(IF)\b(?=.*\bTHEN\s*(?:%.*)?$))", re.IGNORECASE
-)
+_OPENER = re.compile(r"^\s*(?:(REPEAT)\b|(FOR)\b|(IF)\b(?=.*\bTHEN\s*(?:%.*)?$))", re.IGNORECASE)
 _CLOSER = re.compile(r"^\s*(?:(UNTIL)\b|(NEXT)\b|(ENDIF)\b|(END\s+IF)\b)", re.IGNORECASE)
 
 
@@ -391,7 +389,9 @@ class _ToAst(Transformer):
     def trajectory_stmt(self, meta, children):
         toks = self._args(children)
         return ast.Trajectory(
-            self._span(meta), [str(t).lower() for t in toks], [_tok_span(self.path, t) for t in toks]
+            self._span(meta),
+            [str(t).lower() for t in toks],
+            [_tok_span(self.path, t) for t in toks],
         )
 
     def grip_stmt(self, meta, children):
@@ -498,7 +498,11 @@ class _ToAst(Transformer):
             op = str(op_tok).lower()
             op = op_map.get(op, op) if op_map else op
             span = ast.Span(
-                self.path, result.span.line, result.span.col, right.span.end_line, right.span.end_col
+                self.path,
+                result.span.line,
+                result.span.col,
+                right.span.end_line,
+                right.span.end_col,
             )
             if op in ("and", "or"):
                 result = ast.Logical(span, op, result, right)
