@@ -465,8 +465,9 @@ class _ToAst(Transformer):
         return None
 
     def for_to(self, meta, children):
-        start, stop, step = self._args(children)
-        return (start, stop, step)
+        # [STEP expr] leaves two placeholders when absent: the STEP token and the expr.
+        start, stop, *rest = self._args(children)
+        return (start, stop, rest[-1])
 
     def for_in(self, meta, children):
         (values,) = children

@@ -1,0 +1,244 @@
+"""The `matrol` command line: run and lint MatRoL programs.
+
+    matrol run programs/visual_servo.mrl --sim --report run.json
+    matrol lint programs/*.mrl --format json
+
+Exit codes: 0 ok, 1 program error (syntax, lint, runtime), 2 usage error (bad
+arguments, unreadable file), 130 interrupted. Heavy libraries (pinocchio, mujoco,
+cv2) are imported only by the subcommands that need them, so `--help` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from matrol import __version__
+
+EXIT_OK, EXIT_PROGRAM, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+RUN_EXAMPLES = """examples:
+  matrol run programs/visual_servo.mrl --sim
+  matrol run prog.mrl --backend kinematic --report run.json --log run.csv --log-every 10
+  matrol run prog.mrl --set word=MATROL --max-time 60
+"""
+LINT_EXAMPLES = """examples:
+  matrol lint programs/*.mrl
+  matrol lint prog.mrl --format json
+"""
+
+
+class UsageError(Exception):
+    """Bad command-line input: reported in one line, exit code 2."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="matrol",
+        description="MatRoL robot-language interpreter (Nemec 2010) with a simulated PA10.",
+    )
+    parser.add_argument("--version", action="version", version=f"matrol {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    run = sub.add_parser(
+        "run",
+        help="run a MatRoL program on a simulated robot",
+        description="Run a MatRoL program. Without --backend it runs on the simulator; "
+        "never on a real robot by default.",
+        epilog=RUN_EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    run.add_argument("file", type=Path, help="the .mrl program")
+    target = run.add_mutually_exclusive_group()
+    target.add_argument("--sim", action="store_true", help="run on the simulator (the default)")
+    target.add_argument(
+        "--backend", choices=["kinematic"], help="robot backend (kinematic: ideal, no physics)"
+    )
+    run.add_argument("--report", type=Path, metavar="FILE.json", help="write a JSON run report")
+    run.add_argument("--log", type=Path, metavar="FILE.csv", help="write one CSV row per tick")
+    run.add_argument("--log-every", type=int, default=1, metavar="N", help="log every N ticks")
+    run.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="set a GLOBAL before the program starts (VALUE is a MatRoL constant or text)",
+    )
+    run.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="control rate")
+    run.add_argument(
+        "--max-time", type=float, default=None, metavar="S", help="simulated-time limit"
+    )
+    run.add_argument("--seed", type=int, default=None, help="scene seed (recorded in the report)")
+    run.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    run.add_argument("--debug", action="store_true", help="show Python tracebacks")
+
+    lint = sub.add_parser(
+        "lint",
+        help="check MatRoL programs without running them",
+        description="Report syntax errors and likely mistakes as path:line:col diagnostics.",
+        epilog=LINT_EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    lint.add_argument("files", nargs="+", type=Path, help=".mrl files")
+    lint.add_argument("--format", choices=["text", "json"], default="text")
+    lint.add_argument(
+        "--no-reach", action="store_true", help="skip the inverse-kinematics reach check"
+    )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return EXIT_USAGE
+    try:
+        if args.command == "run":
+            return cmd_run(args)
+        return cmd_lint(args)
+    except UsageError as exc:
+        print(f"matrol {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+# --- output ----------------------------------------------------------------------------
+
+
+def _print_diagnostics(diagnostics, source: str | None, stream=sys.stderr) -> None:
+    """rustc-style text; coloured by rich when the stream is a terminal."""
+    if not diagnostics:
+        return
+    text = "\n".join(d.render(source) for d in diagnostics)
+    if stream.isatty():
+        from rich.console import Console
+        from rich.text import Text
+
+        console = Console(file=stream, highlight=False)
+        for d in diagnostics:
+            block = Text(d.render(source))
+            colour = "bold red" if d.is_error else "bold yellow"
+            head = block.plain.split("\n", 1)[0]
+            block.stylize(colour, 0, len(head))
+            console.print(block)
+    else:
+        print(text, file=stream)
+
+
+# --- lint ------------------------------------------------------------------------------
+
+
+def cmd_lint(args) -> int:
+    from matrol.language.diagnostics import MatrolError
+    from matrol.language.lint import lint_source
+    from matrol.language.loader import read_source
+
+    everything = []
+    errors = 0
+    for path in args.files:
+        try:
+            source = read_source(path)
+        except MatrolError as exc:
+            raise UsageError(exc.diagnostics[0].message) from None
+        diagnostics = lint_source(source, str(path), check_reach=not args.no_reach)
+        errors += sum(d.is_error for d in diagnostics)
+        if args.format == "json":
+            everything.extend(d.as_json() for d in diagnostics)
+        else:
+            _print_diagnostics(diagnostics, source, sys.stdout)
+    if args.format == "json":
+        print(json.dumps(everything, indent=2))
+    return EXIT_PROGRAM if errors else EXIT_OK
+
+
+# --- run -------------------------------------------------------------------------------
+
+
+def parse_assignment(text: str) -> tuple[str, object]:
+    """--set NAME=VALUE: VALUE is read as a MatRoL constant ([1 2 3], 0.5, 'x'), else text."""
+    name, sep, value = text.partition("=")
+    name = name.strip()
+    if not sep or not name.isidentifier():
+        raise UsageError(f"--set needs NAME=VALUE, got {text!r}")
+    from matrol.language import ast
+    from matrol.language.diagnostics import MatrolError
+    from matrol.language.parser import parse
+    from matrol.runtime.compiler import compile_expr
+    from matrol.runtime.values import OPERATORS
+
+    try:
+        program = parse(f"__value = {value}\n", "--set")
+        stmt = program.body[0]
+        if len(program.body) == 1 and isinstance(stmt, ast.Assign):
+            return name, eval(compile_expr(stmt.value), dict(OPERATORS))  # noqa: S307
+    except (MatrolError, Exception):  # noqa: BLE001 - anything else is plain text
+        pass
+    return name, value
+
+
+def cmd_run(args) -> int:
+    from matrol.language.diagnostics import MatrolError
+    from matrol.language.loader import load_program, read_source
+
+    globals_ = dict(parse_assignment(s) for s in args.set)
+    if not args.rate > 0:
+        raise UsageError(f"--rate must be positive, got {args.rate:g}")
+    if args.log_every < 1:
+        raise UsageError(f"--log-every must be at least 1, got {args.log_every}")
+    try:
+        source = read_source(args.file)
+    except MatrolError as exc:
+        raise UsageError(exc.diagnostics[0].message) from None
+    try:
+        program = load_program(args.file, source)
+    except MatrolError as exc:
+        _print_diagnostics(exc.diagnostics, exc.source)
+        return EXIT_PROGRAM
+
+    from matrol.language.lint import lint
+
+    diagnostics = lint(program)
+    if not args.quiet or any(d.is_error for d in diagnostics):
+        _print_diagnostics(diagnostics, source)
+    if any(d.is_error for d in diagnostics):
+        return EXIT_PROGRAM
+
+    from matrol.robots import DEFAULT_SIMULATOR, create_backend
+    from matrol.runtime.runner import Run, RunOptions
+
+    backend_name = args.backend or DEFAULT_SIMULATOR
+    try:
+        backend = create_backend(backend_name, rate_hz=args.rate)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    options = RunOptions(
+        max_time=args.max_time,
+        globals=globals_,
+        log_path=args.log,
+        log_every=args.log_every,
+        seed=args.seed,
+    )
+    run = Run(program, backend, options)
+    try:
+        status = run.execute()
+    except Exception:
+        if args.debug:
+            raise
+        raise
+    finally:
+        backend.close()
+    if args.report:
+        args.report.write_text(json.dumps(run.report(), indent=2))
+    if run.error is not None:
+        _print_diagnostics([run.error], source)
+    if not args.quiet:
+        print(
+            f"{args.file}: {status} after {run.backend.time:.3f} s simulated "
+            f"({run.ticks} ticks, {run.wall_time:.2f} s wall) on {backend.name}",
+            file=sys.stderr,
+        )
+    if status == "interrupted":
+        return EXIT_INTERRUPTED
+    return EXIT_OK if status == "ok" else EXIT_PROGRAM

@@ -1,0 +1,241 @@
+"""One robot as a program drives it: the motion in progress, the settings, one tick.
+
+The paper's Simulink scheme has a trajectory generator feeding the Quaternion Task
+Controller, which feeds the PA10's velocity servo. `Arm.tick()` is that chain for
+one control period: sample the active trajectory (x_d, xdot_d), run the controller
+(Eq. 2-7), and step the backend with the joint velocities.
+
+Motions start from the measured TCP pose. After a trajectory ends the arm holds its
+goal and stays busy until the TCP has settled on it (or a settle timeout passes), so
+a MOVE ends where it was sent. `stop()` brakes from the current desired motion along
+its direction within the Cartesian limits, then holds: the smooth stop used on
+errors and interrupts.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from matrol.motion.controller import TaskController
+from matrol.motion.pose import as_pose
+from matrol.motion.rotations import matrix_to_quat
+from matrol.motion.trajectory import Brake, CartesianLimits, CartesianLine, JointLine
+from matrol.robots.backend import Backend
+
+Array = NDArray[np.float64]
+
+SETTLE_POS_M = 1e-4
+SETTLE_ANGLE_RAD = math.radians(0.02)
+SETTLE_TIMEOUT_S = 0.5
+NULLMOVE_TOL_RAD = 1e-3
+NULLMOVE_TIMEOUT_S = 20.0
+
+TIMING_LAWS = ("trapezoid", "quintic", "minjerk")
+INTERPOLATIONS = ("cartesian", "joint")
+
+
+class MotionError(Exception):
+    """A motion that cannot be done (unreachable target, bad argument)."""
+
+
+class Arm:
+    """The robot a program commands; see the module docstring for the tick."""
+
+    def __init__(self, backend: Backend, controller: TaskController | None = None) -> None:
+        self.backend = backend
+        self.model = model = backend.model
+        self.controller = controller or TaskController(model, backend.dt)
+        self.limits = CartesianLimits(model.v_max, model.w_max, model.a_max, model.alpha_max,
+                                      model.j_max)  # fmt: skip
+        n = model.nq
+        self.qdd_max: Array = model.qd_max * (model.a_max / model.v_max)
+        self.speed = 0.5
+        self.acc = 0.5
+        self.interpolation = "cartesian"
+        self.timing = "trapezoid"
+        self.force_on = False
+        self.f_d: Array = np.zeros(6)
+
+        self.x_d: Array = np.zeros(7)
+        self.xd_d: Array = np.zeros(6)
+        self.q_d: Array = np.zeros(n)
+        self.qd_d: Array = np.zeros(n)
+        self.qd_cmd: Array = np.zeros(n)
+        self._cart = None  # active Cartesian trajectory
+        self._joint: JointLine | None = None  # active joint trajectory
+        self._t0 = 0.0
+        self._settle_until = -1.0  # busy settling until this time (or settled earlier)
+        self._null_joint: int | None = None
+        self._null_target: Array | None = None
+        self._null_until = -1.0
+
+        # Limit monitor (the report's "limits").
+        self.joint_limit_violations = 0
+        self.max_joint_speed_ratio = 0.0
+        self._ratio = np.zeros(n)
+        self.hold_here()
+
+    # --- state ----------------------------------------------------------------------
+
+    @property
+    def time(self) -> float:
+        return self.backend.time
+
+    def here(self) -> Array:
+        """The measured TCP pose [x y z qw qx qy qz]."""
+        return self.model.tcp_pose(self.backend.q)
+
+    @property
+    def busy(self) -> bool:
+        """A motion, a settle or a null-space move is still in progress."""
+        return (
+            self._cart is not None
+            or self._joint is not None
+            or self._settle_until >= 0.0
+            or self._null_until >= 0.0
+        )
+
+    # --- commands ---------------------------------------------------------------------
+
+    def hold_here(self) -> None:
+        self._cart = self._joint = None
+        self._settle_until = -1.0
+        self.x_d[:] = self.here()
+        self.xd_d[:] = 0.0
+
+    def move(self, goal: Array) -> None:
+        """MOVE/APPRO/DEPART: to `goal` by the selected interpolation and timing law."""
+        goal = as_pose(goal)
+        start = self.here()
+        result = self.model.ik(goal, q0=self.backend.q)
+        if not result.ok:
+            raise MotionError(
+                f"target {_fmt_pose(goal)} is out of reach (the closest pose found is "
+                f"{result.pos_err * 1000:.1f} mm and {math.degrees(result.ori_err):.1f} deg away)"
+            )
+        self._settle_until = -1.0
+        self._t0 = self.backend.time
+        if self.interpolation == "joint":
+            self._cart = None
+            self._joint = JointLine(self.backend.q, result.q, self.timing, self.speed, self.acc,
+                                    self.model.qd_max, self.qdd_max)  # fmt: skip
+            self.x_d[:] = goal
+        else:
+            self._joint = None
+            self._cart = CartesianLine(start, goal, self.timing, self.speed, self.acc, self.limits)
+
+    def set_target(self, pose: Array) -> None:
+        """Track `pose` from now on (a servo setpoint: no trajectory, no settling)."""
+        self._cart = self._joint = None
+        self._settle_until = -1.0
+        self.x_d[:] = as_pose(pose)
+        self.xd_d[:] = 0.0
+
+    def null_move(self, joint: int | None, target: float | Array | None) -> None:
+        """NULLMOVE: self-motion of `joint` (0-based) to `target`, or toward a posture, or
+        back to the paper's default (joint 1 kept near 0) when target is None."""
+        self.hold_current_goal()
+        if target is None:
+            self.controller.reset_null()
+            self._null_until = -1.0
+            return
+        self.controller.set_null_target(joint, target)
+        self._null_joint = joint
+        self._null_target = np.broadcast_to(np.asarray(target, float), (self.model.nq,)).copy()
+        self._t0 = self.backend.time
+        self._null_until = self._t0 + NULLMOVE_TIMEOUT_S
+
+    def hold_current_goal(self) -> None:
+        """Hold the pose the arm is at (keeps x_d where the last motion put it)."""
+        if self._cart is None and self._joint is None:
+            return
+        self.hold_here()
+
+    def stop(self) -> None:
+        """Brake smoothly to rest from the motion in progress, then hold."""
+        if self._joint is not None:
+            self.model.update(self.backend.q)
+            self.x_d[:] = self.here()
+            np.dot(self.model.jacobian, self.backend.qd, out=self.xd_d)
+            self._joint = None
+        self._null_until = -1.0
+        self._settle_until = -1.0
+        self._cart = Brake(self.x_d, self.xd_d, self.limits.a_max, self.limits.alpha_max)
+        self._t0 = self.backend.time
+
+    def set_force(self, on: bool, wrench: Array | None) -> None:
+        self.force_on = bool(on)
+        self.f_d[:] = 0.0
+        if wrench is not None:
+            self.f_d[: len(wrench)] = wrench
+
+    def grip(self, opening: float) -> None:
+        self.backend.set_gripper(float(opening))
+
+    # --- the tick -------------------------------------------------------------------
+
+    def tick(self) -> None:
+        """One control period: trajectory -> controller -> backend."""
+        backend = self.backend
+        q = backend.q
+        now = backend.time
+        if self._joint is not None:
+            t = now - self._t0
+            self._joint.sample_joint(t, self.q_d, self.qd_d)
+            qd = self.controller.compute_joint(q, self.q_d, self.qd_d)
+            if t >= self._joint.duration:
+                self._joint = None
+                self.model.update(self.q_d)
+                self.x_d[:3] = self.model.tcp_pos
+                self.x_d[3:] = matrix_to_quat(self.model.tcp_rot)
+                self._settle_until = now + SETTLE_TIMEOUT_S
+        else:
+            if self._cart is not None:
+                t = now - self._t0
+                self._cart.sample(t, self.x_d, self.xd_d)
+                if t >= self._cart.duration:
+                    self._cart = None
+                    self.xd_d[:] = 0.0
+                    self._settle_until = now + SETTLE_TIMEOUT_S
+            f_d = self.f_d if self.force_on else None
+            qd = self.controller.compute(q, self.x_d, self.xd_d, backend.wrench, f_d)
+            if self._settle_until >= 0.0 and (now >= self._settle_until or self._settled()):
+                self._settle_until = -1.0
+            if self._null_until >= 0.0 and (now >= self._null_until or self._null_reached(q, qd)):
+                self._null_until = -1.0
+        self._monitor(q, qd)
+        self.qd_cmd[:] = qd
+        backend.step(qd)
+
+    def _settled(self) -> bool:
+        m = self.model  # updated by the controller at this tick's q
+        x = self.x_d
+        dp = math.dist(x[:3], m.tcp_pos)
+        qw, qx, qy, qz = x[3:]
+        rw, rx, ry, rz = matrix_to_quat(m.tcp_rot)
+        dot = min(1.0, abs(qw * rw + qx * rx + qy * ry + qz * rz))
+        return dp < SETTLE_POS_M and 2.0 * math.acos(dot) < SETTLE_ANGLE_RAD
+
+    def _null_reached(self, q: Array, qd: Array) -> bool:
+        if self._null_joint is not None:
+            return abs(q[self._null_joint] - self._null_target[self._null_joint]) < NULLMOVE_TOL_RAD
+        # A posture is followed as far as the self-motion allows: done when it stops.
+        return self.backend.time - self._t0 > 0.1 and float(np.abs(qd).max()) < NULLMOVE_TOL_RAD
+
+    def _monitor(self, q: Array, qd: Array) -> None:
+        m = self.model
+        r = self._ratio
+        np.abs(qd, out=r)
+        r /= m.qd_max
+        peak = r.max()
+        if peak > self.max_joint_speed_ratio:
+            self.max_joint_speed_ratio = float(peak)
+        if (q < m.q_min - 1e-9).any() or (q > m.q_max + 1e-9).any():
+            self.joint_limit_violations += 1
+
+
+def _fmt_pose(pose: Array) -> str:
+    return "[" + " ".join(f"{v:.3f}" for v in pose) + "]"

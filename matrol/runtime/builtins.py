@@ -1,0 +1,181 @@
+"""The names every program and its `!` escapes see: stdlib builtins, `np`, `robot`.
+
+Matlab-flavoured helpers (sin, norm, zeros, ...), frame builders for the three ways
+the paper names orientations (quaternion, roll-pitch-yaw, ZYZ Euler), and a
+read-only view of the robot. docs/language.md lists them; later layers (vision)
+add their builtins through `register`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from matrol.motion.pose import matrix_to_pose, pose_to_matrix
+from matrol.motion.rotations import (
+    matrix_to_rpy,
+    matrix_to_zyz,
+    quat_to_matrix,
+    rpy_to_quat,
+    zyz_to_quat,
+)
+from matrol.runtime.values import OPERATORS
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    view = a.view()
+    view.flags.writeable = False
+    return view
+
+
+class RobotView:
+    """What an escape may read of the robot: `robot.q`, `robot.tcp`, `robot.wrench`, ..."""
+
+    __slots__ = ("_arm",)
+
+    def __init__(self, arm) -> None:
+        self._arm = arm
+
+    @property
+    def q(self) -> np.ndarray:
+        """Joint positions, rad."""
+        return _readonly(self._arm.backend.q)
+
+    @property
+    def qd(self) -> np.ndarray:
+        """Joint velocities, rad/s."""
+        return _readonly(self._arm.backend.qd)
+
+    @property
+    def tcp(self) -> np.ndarray:
+        """Measured TCP pose [x y z qw qx qy qz]."""
+        return self._arm.here()
+
+    @property
+    def target(self) -> np.ndarray:
+        """Desired TCP pose the controller tracks now."""
+        return _readonly(self._arm.x_d)
+
+    @property
+    def wrench(self) -> np.ndarray:
+        """Wrist force/torque [fx fy fz tx ty tz], N and Nm, base frame."""
+        return _readonly(self._arm.backend.wrench)
+
+    @property
+    def time(self) -> float:
+        """Simulated time, s."""
+        return self._arm.time
+
+    @property
+    def gripper(self) -> float:
+        return self._arm.backend.gripper
+
+    @property
+    def name(self) -> str:
+        return self._arm.model.name
+
+    def __repr__(self) -> str:
+        return f"<robot {self.name} t={self.time:.3f}s>"
+
+
+def frame_rpy(x: float, y: float, z: float, roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """A frame from a position and roll-pitch-yaw angles (R = Rz(yaw) Ry(pitch) Rx(roll))."""
+    return np.concatenate(([x, y, z], rpy_to_quat(roll, pitch, yaw)))
+
+
+def frame_zyz(x: float, y: float, z: float, a: float, b: float, c: float) -> np.ndarray:
+    """A frame from a position and ZYZ Euler angles (R = Rz(a) Ry(b) Rz(c))."""
+    return np.concatenate(([x, y, z], zyz_to_quat(a, b, c)))
+
+
+def _rpy(frame) -> np.ndarray:
+    return np.array(matrix_to_rpy(quat_to_matrix(np.asarray(frame, float)[3:7])))
+
+
+def _zyz(frame) -> np.ndarray:
+    return np.array(matrix_to_zyz(quat_to_matrix(np.asarray(frame, float)[3:7])))
+
+
+def _max(a, b=None):
+    """Matlab max: of one array, or elementwise of two (never numpy's axis argument)."""
+    return np.max(a) if b is None else np.maximum(a, b)
+
+
+def _min(a, b=None):
+    return np.min(a) if b is None else np.minimum(a, b)
+
+
+def _numel(x) -> int:
+    return int(np.size(x))
+
+
+def _length(x) -> int:
+    return int(max(np.shape(x), default=1 if np.ndim(x) == 0 else 0))
+
+
+def _size(x) -> np.ndarray:
+    shape = np.shape(x)
+    return np.array(shape if len(shape) >= 2 else (1, shape[0]) if shape else (1, 1))
+
+
+BUILTINS: dict[str, object] = {
+    "np": np,
+    "pi": math.pi,
+    "true": True,
+    "false": False,
+    "sin": np.sin,
+    "cos": np.cos,
+    "tan": np.tan,
+    "asin": np.arcsin,
+    "acos": np.arccos,
+    "atan": np.arctan,
+    "atan2": np.arctan2,
+    "sqrt": np.sqrt,
+    "exp": np.exp,
+    "log": np.log,
+    "abs": np.abs,
+    "floor": np.floor,
+    "ceil": np.ceil,
+    "round": np.round,
+    "mod": np.mod,
+    "sign": np.sign,
+    "min": _min,
+    "max": _max,
+    "sum": np.sum,
+    "norm": np.linalg.norm,
+    "cross": np.cross,
+    "dot": np.dot,
+    "zeros": np.zeros,
+    "ones": np.ones,
+    "eye": np.eye,
+    "numel": _numel,
+    "length": _length,
+    "size": _size,
+    "deg2rad": np.deg2rad,
+    "rad2deg": np.rad2deg,
+    "frame_rpy": frame_rpy,
+    "frame_zyz": frame_zyz,
+    "rpy": _rpy,
+    "zyz": _zyz,
+    "frame2T": pose_to_matrix,
+    "T2frame": matrix_to_pose,
+}
+
+_EXTRA: dict[str, Callable[..., object]] = {}
+
+
+def register(name: str, value: object) -> None:
+    """Add a builtin (the vision layer registers atks, vsm_Rot, ...)."""
+    _EXTRA[name] = value
+
+
+def make_namespace(arm) -> dict:
+    """A fresh program namespace: builtins, operators, the robot view."""
+    ns: dict = {"__name__": "__matrol__"}
+    ns.update(BUILTINS)
+    ns.update(_EXTRA)
+    ns.update(OPERATORS)
+    ns["robot"] = RobotView(arm)
+    return ns

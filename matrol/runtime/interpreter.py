@@ -1,0 +1,500 @@
+"""The MatRoL interpreter: a program as a coroutine stepped once per control tick.
+
+The AST is compiled once into a flat list of operations with resolved jumps, which
+makes GOTO, GOSUB/RETURN and the block statements one mechanism. `run()` is a
+generator: each `next()` is one tick's worth of the program. It runs operations
+until one blocks (a motion in progress, DELAY, NULLMOVE), until a jump goes
+backwards (one loop iteration per tick at most, so a REPEAT with no motion in it
+still lets time pass, as in Simulink), or until a statement budget is spent; then
+it yields and the scheduler ticks the arm.
+
+Errors become `ProgramError` carrying a MatRoL diagnostic at the statement (and,
+inside a `!` block, at the Python line that failed); the caller stops the arm.
+"""
+
+from __future__ import annotations
+
+import math
+import traceback
+from collections.abc import Generator
+from dataclasses import dataclass
+from types import CodeType
+
+import numpy as np
+
+from matrol.language import ast
+from matrol.language.diagnostics import Diagnostic, Severity
+from matrol.motion.arm import INTERPOLATIONS, TIMING_LAWS, Arm, MotionError
+from matrol.motion.pose import as_pose, offset_base, offset_tool
+from matrol.runtime.compiler import FRAME_FN, HERE_FN, compile_expr
+from matrol.runtime.values import MatrolTypeError, assign_index, truth
+
+STATEMENT_BUDGET = 10_000
+"""Operations one tick may run without blocking or jumping back (a guard, not a limit
+a program should meet: straight-line code is far shorter)."""
+
+EMPTY = np.zeros(0)
+EMPTY.flags.writeable = False
+
+
+class ProgramError(Exception):
+    """A MatRoL runtime error, with its diagnostic (never shown as a traceback)."""
+
+    def __init__(self, diagnostic: Diagnostic, kind: str = "runtime"):
+        super().__init__(diagnostic.message)
+        self.diagnostic = diagnostic
+        self.kind = kind
+
+
+@dataclass(slots=True)
+class Op:
+    kind: str
+    span: ast.Span
+    a: object = None
+    b: object = None
+    c: object = None
+    d: object = None
+
+
+class _Compiler:
+    """AST statements -> flat operations; labels and block ends become jump targets."""
+
+    def __init__(self) -> None:
+        self.ops: list[Op] = []
+        self.labels: dict[str, int] = {}
+        self._label_refs: list[tuple[Op, str]] = []
+        self._loops = 0
+
+    def emit(self, op: Op) -> Op:
+        self.ops.append(op)
+        return op
+
+    def program(self, body: list[ast.Stmt]) -> list[Op]:
+        self.block(body)
+        for op, label in self._label_refs:
+            op.a = self.labels.get(label)
+        return self.ops
+
+    def block(self, body: list[ast.Stmt]) -> None:
+        for stmt in body:
+            self.stmt(stmt)
+
+    @staticmethod
+    def _code(expr: ast.Expr | None) -> CodeType | None:
+        return None if expr is None else compile_expr(expr)
+
+    def stmt(self, s: ast.Stmt) -> None:
+        c = self._code
+        span = s.span
+        match s:
+            case ast.Label(name=name):
+                self.labels.setdefault(name, len(self.ops))
+            case ast.Goto(label=label) | ast.Gosub(label=label):
+                op = self.emit(
+                    Op("goto" if isinstance(s, ast.Goto) else "gosub", span, None, label)
+                )
+                self._label_refs.append((op, label))
+            case ast.If(branches=branches, orelse=orelse):
+                to_end = []
+                for cond, body in branches:
+                    test = self.emit(Op("jump_if_false", span, None, c(cond)))
+                    self.block(body)
+                    to_end.append(self.emit(Op("jump", span)))
+                    test.a = len(self.ops)
+                self.block(orelse)
+                for op in to_end:
+                    op.a = len(self.ops)
+            case ast.For(var=var, start=start, stop=stop, step=step, body=body):
+                slot = self._loops
+                self._loops += 1
+                init = self.emit(
+                    Op("for_init", span, None, var, (c(start), c(stop), c(step)), slot)
+                )
+                top = len(self.ops)
+                self.block(body)
+                self.emit(Op("for_next", span, top, var, None, slot))
+                init.a = len(self.ops)
+            case ast.Repeat(body=body, until=until):
+                top = len(self.ops)
+                self.block(body)
+                self.emit(Op("jump_if_false", until.span, top, c(until)))
+            case ast.Escape():
+                self.emit(Op("escape", span, _compile_escape(s), s))
+            case ast.Include():
+                pass  # resolved when the program was loaded (matrol.runtime.loader)
+            case ast.Assign(target=target, value=value):
+                self.emit(Op("assign", span, target, c(value)))
+            case ast.IndexAssign(target=target, indices=indices, value=value):
+                self.emit(Op("index_assign", span, target, [c(i) for i in indices], c(value)))
+            case ast.CallStmt(call=call):
+                self.emit(Op("eval", span, c(call)))
+            case ast.FrameDef(key=key, value=value):
+                self.emit(Op("frame", span, key, c(value)))
+            case ast.Global(names=names):
+                self.emit(Op("global", span, names))
+            case ast.Move(target=target):
+                self.emit(Op("move", span, c(target)))
+            case ast.Appro(target=target, distance=distance):
+                self.emit(Op("appro", span, c(target), c(distance)))
+            case ast.Depart(offset=offset):
+                self.emit(Op("depart", span, c(offset)))
+            case ast.TDepart(offset=offset):
+                self.emit(Op("tdepart", span, c(offset)))
+            case ast.Speed(value=value):
+                self.emit(Op("speed", span, c(value)))
+            case ast.Acc(value=value):
+                self.emit(Op("acc", span, c(value)))
+            case ast.Force(on=on, wrench=wrench):
+                self.emit(Op("force", span, c(on), c(wrench)))
+            case ast.NullMove(first=first, second=second):
+                self.emit(Op("nullmove", span, c(first), c(second)))
+            case ast.Trajectory(modes=modes):
+                self.emit(Op("trajectory", span, modes))
+            case ast.Grip(value=value):
+                self.emit(Op("grip", span, c(value)))
+            case ast.Delay(seconds=seconds):
+                self.emit(Op("delay", span, c(seconds)))
+            case ast.StopStmt() | ast.EndStmt():
+                self.emit(Op("end", span))
+            case ast.Return():
+                self.emit(Op("return", span))
+            case _:
+                raise TypeError(f"no compilation for {type(s).__name__}")
+
+
+def _escape_filename(stmt: ast.Escape) -> str:
+    return f"<matrol escape {stmt.span}>"
+
+
+def _compile_escape(stmt: ast.Escape) -> CodeType:
+    return compile(stmt.code, _escape_filename(stmt), "exec")
+
+
+class Interpreter:
+    """Runs one program against one arm; `run()` is the per-tick coroutine."""
+
+    def __init__(self, program: ast.Program, arm: Arm, namespace: dict) -> None:
+        self.program = program
+        self.arm = arm
+        self.ns = namespace
+        compiler = _Compiler()
+        self.ops = compiler.program(program.body)
+        self.labels = compiler.labels
+        self.frames: dict[int | str, np.ndarray] = {}
+        self.global_names: list[str] = []
+        self.line = 0
+        """Source line of the statement running now (for logs and the live view)."""
+        self.finished = False
+        self._loops: dict[int, list] = {}
+        self._stack: list[int] = []
+        namespace[FRAME_FN] = self._frame
+        namespace[HERE_FN] = arm.here
+
+    # --- helpers the compiled code calls ---------------------------------------------
+
+    def _frame(self, key: int | str) -> np.ndarray:
+        try:
+            return self.frames[key]
+        except KeyError:
+            raise LookupError(f"frame {key} is not defined") from None
+
+    # --- the coroutine -------------------------------------------------------------------
+
+    def run(self) -> Generator[None, None, None]:
+        ops = self.ops
+        n = len(ops)
+        arm = self.arm
+        pc = 0
+        budget = STATEMENT_BUDGET
+        while pc < n:
+            op = ops[pc]
+            self.line = op.span.line
+            try:
+                nxt = self._execute(op, pc)
+            except ProgramError:
+                raise
+            except Exception as exc:  # noqa: BLE001 - every failure becomes a diagnostic
+                raise self._error(op, exc) from None
+            if nxt is None:
+                pc += 1
+            elif nxt is _WAIT:
+                while arm.busy:
+                    yield
+                pc += 1
+            elif isinstance(nxt, float):  # DELAY: wait until that time
+                while arm.time < nxt:
+                    yield
+                pc += 1
+            elif nxt < 0:  # END / STOP
+                break
+            else:
+                if nxt <= pc:  # a jump back: one loop iteration per tick
+                    budget = STATEMENT_BUDGET
+                    yield
+                pc = nxt
+            budget -= 1
+            if budget <= 0:
+                budget = STATEMENT_BUDGET
+                yield
+        self.finished = True
+
+    def _eval(self, code: CodeType):
+        return eval(code, self.ns)  # noqa: S307 - MatRoL expressions compiled by us
+
+    def _execute(self, op: Op, pc: int):
+        """Run one operation; return None (next), a pc, -1 (end), _WAIT, or a time."""
+        kind = op.kind
+        arm = self.arm
+        if kind == "escape":
+            exec(op.a, self.ns)  # noqa: S102 - `!` lines run host-language statements
+            return None
+        if kind == "jump_if_false":
+            return None if truth(self._eval(op.b)) else op.a
+        if kind == "assign":
+            self.ns[op.a] = self._eval(op.b)
+            return None
+        if kind == "move":
+            arm.move(self._pose(op.a))
+            return _WAIT
+        if kind == "jump":
+            return op.a
+        if kind == "eval":
+            self._eval(op.a)
+            return None
+        if kind == "for_init":
+            return self._for_init(op)
+        if kind == "for_next":
+            return self._for_next(op)
+        if kind == "goto":
+            return self._label_target(op)
+        if kind == "gosub":
+            target = self._label_target(op)
+            self._stack.append(pc + 1)
+            return target
+        if kind == "return":
+            if not self._stack:
+                raise LookupError("RETURN without GOSUB (the subroutine stack is empty)")
+            return self._stack.pop()
+        if kind == "end":
+            return -1
+        if kind == "frame":
+            value = self._eval(op.b)
+            self.frames[op.a] = pose = as_pose(_pose_value(value))
+            if isinstance(op.a, str):
+                self.ns[op.a] = pose
+            return None
+        if kind == "global":
+            for name in op.a:
+                if name not in self.global_names:
+                    self.global_names.append(name)
+                self.ns.setdefault(name, EMPTY)
+            return None
+        if kind == "index_assign":
+            if op.a not in self.ns:
+                raise NameError(f"name '{op.a}' is not defined")
+            indices = tuple(self._eval(i) for i in op.b)
+            self.ns[op.a] = assign_index(self.ns[op.a], indices, self._eval(op.c))
+            return None
+        if kind == "appro":
+            target = self._pose(op.a)
+            distance = 0.0 if op.b is None else _scalar(self._eval(op.b), "APPRO distance")
+            arm.move(offset_tool(target, [0.0, 0.0, -distance]))
+            return _WAIT
+        if kind == "depart":
+            value = self._eval(op.a)
+            here = arm.here()
+            if np.ndim(value) == 0:
+                arm.move(offset_tool(here, [0.0, 0.0, -_scalar(value, "DEPART distance")]))
+            else:
+                arm.move(offset_base(here, _vector(value, (3, 6), "DEPART offset")))
+            return _WAIT
+        if kind == "tdepart":
+            arm.move(offset_tool(arm.here(), _vector(self._eval(op.a), (3, 6), "TDEPART offset")))
+            return _WAIT
+        if kind in ("speed", "acc"):
+            value = _scalar(self._eval(op.a), kind.upper())
+            if not 0.0 < value <= 1.0:
+                raise ValueError(
+                    f"{kind.upper()} {value:g} is outside (0, 1]: it is a fraction of the "
+                    "robot's maximum"
+                )
+            setattr(arm, kind, value)
+            return None
+        if kind == "force":
+            on = truth(self._eval(op.a))
+            wrench = None
+            if op.b is not None:
+                wrench = np.atleast_1d(np.asarray(self._eval(op.b), dtype=float)).ravel()
+                if not 1 <= wrench.size <= 6:
+                    raise ValueError(f"FORCE takes 1 to 6 wrench values, got {wrench.size}")
+            arm.set_force(on, wrench)
+            return None
+        if kind == "nullmove":
+            return self._nullmove(op)
+        if kind == "trajectory":
+            for mode in op.a:
+                if mode in INTERPOLATIONS:
+                    arm.interpolation = mode
+                elif mode in TIMING_LAWS:
+                    arm.timing = mode
+                else:
+                    raise ValueError(
+                        f"unknown TRAJECTORY mode {mode!r}; use one of "
+                        + ", ".join(INTERPOLATIONS + TIMING_LAWS)
+                    )
+            return None
+        if kind == "grip":
+            arm.grip(_scalar(self._eval(op.a), "GRIP"))
+            return None
+        if kind == "delay":
+            seconds = _scalar(self._eval(op.a), "DELAY")
+            if seconds < 0 or not math.isfinite(seconds):
+                raise ValueError(f"DELAY needs a time >= 0 in seconds, got {seconds}")
+            arm.hold_current_goal()
+            return arm.time + seconds - 0.5 * arm.backend.dt
+        raise TypeError(f"unknown operation {kind}")
+
+    def _label_target(self, op: Op) -> int:
+        if op.a is None:
+            raise LookupError(f"label {op.b!r} is not defined")
+        return op.a
+
+    def _pose(self, code: CodeType) -> np.ndarray:
+        return as_pose(_pose_value(self._eval(code)))
+
+    def _for_init(self, op: Op):
+        start_c, stop_c, step_c = op.c
+        start = self._eval(start_c)
+        if stop_c is None:  # FOR v = <vector or range>
+            values = np.atleast_1d(np.asarray(start)).ravel()
+            if values.size == 0:
+                return op.a
+            self._loops[op.d] = [values, 0]
+            self.ns[op.b] = values[0].item()
+            return None
+        stop = _scalar(self._eval(stop_c), "FOR limit")
+        step = 1 if step_c is None else _scalar(self._eval(step_c), "FOR step")
+        start = _scalar(start, "FOR start")
+        if step == 0:
+            raise ValueError("FOR STEP must not be 0")
+        if (step > 0 and start > stop) or (step < 0 and start < stop):
+            return op.a
+        self._loops[op.d] = [start, stop, step]
+        self.ns[op.b] = _num(start)
+        return None
+
+    def _for_next(self, op: Op):
+        state = self._loops.get(op.d)
+        if state is None:
+            raise LookupError("NEXT reached without its FOR (did a GOTO jump into the loop?)")
+        if len(state) == 2:
+            values, i = state
+            i += 1
+            if i >= values.size:
+                del self._loops[op.d]
+                return None
+            state[1] = i
+            self.ns[op.b] = values[i].item()
+            return op.a
+        current, stop, step = state
+        current = _num(self.ns.get(op.b, current)) + step
+        if (step > 0 and current > stop + 1e-12) or (step < 0 and current < stop - 1e-12):
+            del self._loops[op.d]
+            return None
+        state[0] = current
+        self.ns[op.b] = _num(current)
+        return op.a
+
+    def _nullmove(self, op: Op):
+        arm = self.arm
+        if op.a is None:
+            arm.null_move(None, None)
+            return None
+        first = self._eval(op.a)
+        n = arm.model.nq
+        if op.b is None:
+            posture = _vector(first, (n,), "NULLMOVE posture")
+            arm.null_move(None, posture)
+            return _WAIT
+        joint = _scalar(first, "NULLMOVE joint")
+        if joint != int(joint) or not 1 <= joint <= n:
+            raise ValueError(f"NULLMOVE joint must be 1..{n}, got {joint:g}")
+        arm.null_move(int(joint) - 1, _scalar(self._eval(op.b), "NULLMOVE angle"))
+        return _WAIT
+
+    # --- errors ------------------------------------------------------------------------
+
+    def _error(self, op: Op, exc: Exception) -> ProgramError:
+        span = op.span
+        message = _describe(exc)
+        kind = "motion" if isinstance(exc, MotionError) else "runtime"
+        if op.kind == "escape":
+            stmt: ast.Escape = op.b
+            line_no = _escape_lineno(exc, _escape_filename(stmt))
+            if line_no is not None and 1 <= line_no <= len(stmt.lines):
+                line = stmt.lines[line_no - 1]
+                span = ast.Span(
+                    span.path, line.line, line.col, line.line, line.col + len(line.code)
+                )
+            message = f"in `!` escape: {type(exc).__name__}: {exc}"
+        diag = Diagnostic(Severity.ERROR, "R001", message, span)
+        return ProgramError(diag, kind)
+
+
+class _Wait:
+    """Sentinel: block until the arm is idle."""
+
+
+_WAIT = _Wait()
+
+
+def _escape_lineno(exc: BaseException, filename: str) -> int | None:
+    line = None
+    for frame in traceback.extract_tb(exc.__traceback__):
+        if frame.filename == filename:
+            line = frame.lineno
+    return line
+
+
+def _describe(exc: Exception) -> str:
+    if isinstance(exc, NameError):
+        name = getattr(exc, "name", None)
+        return f"undefined variable '{name}'" if name else str(exc)
+    if isinstance(exc, (MotionError, MatrolTypeError, LookupError, ValueError)):
+        return str(exc).strip("'\"")
+    if isinstance(exc, ZeroDivisionError):
+        return "division by zero"
+    return f"{type(exc).__name__}: {exc}"
+
+
+def _num(x: float) -> int | float:
+    return int(x) if float(x).is_integer() else float(x)
+
+
+def _scalar(value: object, what: str) -> float:
+    if isinstance(value, np.ndarray):
+        if value.size != 1:
+            raise MatrolTypeError(f"{what} needs a number, got {value.size} values")
+        value = value.item()
+    if isinstance(value, (str, bytes)) or not isinstance(value, (int, float, np.number, bool)):
+        raise MatrolTypeError(f"{what} needs a number, got {type(value).__name__}")
+    return float(value)
+
+
+def _vector(value: object, sizes: tuple[int, ...], what: str) -> np.ndarray:
+    if isinstance(value, str):
+        raise MatrolTypeError(f"{what} needs numbers, got a string")
+    v = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
+    if v.size not in sizes:
+        want = " or ".join(str(s) for s in sizes)
+        raise MatrolTypeError(f"{what} needs {want} values, got {v.size}")
+    return v
+
+
+def _pose_value(value: object) -> object:
+    if isinstance(value, str):
+        raise MatrolTypeError("a frame needs numbers, got a string")
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 2 and arr.shape in ((7, 1), (1, 7)):
+        return arr.ravel()
+    return arr
