@@ -32,6 +32,8 @@ SETTLE_ANGLE_RAD = math.radians(0.02)
 SETTLE_TIMEOUT_S = 0.5
 NULLMOVE_TOL_RAD = 1e-3
 NULLMOVE_TIMEOUT_S = 20.0
+NULLMOVE_GAIN = 3.0
+"""1/s: a NULLMOVE joint closes its error with this time constant (before speed limits)."""
 
 TIMING_LAWS = ("trapezoid", "quintic", "minjerk")
 INTERPOLATIONS = ("cartesian", "joint")
@@ -142,7 +144,7 @@ class Arm:
             self.controller.reset_null()
             self._null_until = -1.0
             return
-        self.controller.set_null_target(joint, target)
+        self.controller.set_null_target(joint, target, NULLMOVE_GAIN, exact=joint is not None)
         self._null_joint = joint
         self._null_target = np.broadcast_to(np.asarray(target, float), (self.model.nq,)).copy()
         self._t0 = self.backend.time

@@ -30,6 +30,14 @@ Kn = diag(kn1, 0, ..., 0), q_null = 0. A NULLMOVE retargets it, to one joint's a
 to a whole posture (the PA10 has one degree of redundancy: one self-motion, so one
 joint target at a time; a posture target is followed as far as that self-motion allows).
 
+With xi = c e_j on one joint, joint j moves at N_jj c, and N_jj (between 0 and 1) can be
+small: a plain gain then crawls. An exact single-joint target divides by it,
+
+    c = -k (q_j - q_null_j) / max(N_jj, n_min),   N_jj = 1 - w_j^-1 J_j^T A^-1 J_j,
+
+so the joint converges at the rate k asks for (until the speed limits cap it). The same
+6x6 solve serves both: A [y, z] = [xdot, J_j], qdot = c e_j + W^-1 J^T (y - c z).
+
 Joint-space mode: qdot = qdot_d + Kq (q_d - q).
 
 Limits, every tick and in both modes: qdot is scaled uniformly (direction kept) so that
@@ -78,6 +86,7 @@ class TaskController:
         w_threshold: float = 0.02,
         lambda_max: float = 0.1,
         limit_margin: float = 0.005,
+        n_min: float = 0.05,
     ) -> None:
         n = model.nq
         self.model = model
@@ -98,6 +107,8 @@ class TaskController:
 
         self.kn: Array = np.zeros(n)
         self.q_null: Array = np.zeros(n)
+        self.n_min = float(n_min)
+        self._exact_joint: int | None = None
         self.reset_null()
 
         self.manipulability = 0.0
@@ -115,17 +126,24 @@ class TaskController:
         self._jw = np.zeros((6, n))
         self._A = np.zeros((6, 6))
         self._A_diag = self._A.reshape(-1)[::7]  # view of the diagonal, for + lambda^2
+        self._rhs = np.zeros((6, 2))
         self.qd: Array = np.zeros(n)
 
     # --- null space ---------------------------------------------------------------
 
     def set_null_target(
-        self, joint: int | None, target: float | ArrayLike, gain: float | None = None
+        self,
+        joint: int | None,
+        target: float | ArrayLike,
+        gain: float | None = None,
+        exact: bool = False,
     ) -> None:
         """NULLMOVE: drive joint `joint` (0-based) to angle `target` through self-motion,
         or with joint=None every joint toward the posture `target` (shape (n,)).
-        `gain` (1/s) defaults to kn1. Replaces the previous null-space target."""
+        `gain` (1/s) defaults to kn1; `exact` (one joint only) makes it the joint's own
+        convergence rate (see the module docstring). Replaces the previous target."""
         k = self.kn1 if gain is None else float(gain)
+        self._exact_joint = joint if exact else None
         self.kn[:] = 0.0
         if joint is None:
             self.q_null[:] = np.broadcast_to(np.asarray(target, dtype=float), self.q_null.shape)
@@ -184,12 +202,30 @@ class TaskController:
             lam = 0.0
         self.damping = lam
 
+        j = self._exact_joint
+        if j is not None:
+            return self._exact_null_step(q, j)
+
         # Eq. 2: qdot = xi + Jbar (xdot - J xi), Jbar y = W^-1 J^T A^-1 y.
         r = self._r6
         np.dot(J, xi, out=r)
         np.subtract(xdot, r, out=r)
         np.dot(jw.T, np.linalg.solve(self._A, r), out=self.qd)
         self.qd += xi
+        return self._limit(q)
+
+    def _exact_null_step(self, q: Array, j: int) -> Array:
+        """Eq. 2 with xi = c e_j scaled by 1 / N_jj (module docstring)."""
+        rhs = self._rhs
+        rhs[:, 0] = self._xdot
+        rhs[:, 1] = self.model.jacobian[:, j]
+        yz = np.linalg.solve(self._A, rhs)
+        n_jj = 1.0 - float(self._jw[:, j] @ yz[:, 1])
+        c = self.kn[j] * (self.q_null[j] - q[j]) / max(n_jj, self.n_min)
+        y = yz[:, 0]
+        y -= c * yz[:, 1]
+        np.dot(self._jw.T, y, out=self.qd)
+        self.qd[j] += c
         return self._limit(q)
 
     # --- joint space -------------------------------------------------------------------

@@ -15,6 +15,11 @@ import numpy as np
 from matrol.robots.model import RobotModel
 
 
+class SafetyStop(Exception):
+    """Raised by Backend.step when the robot must stop at once (e.g. the wrist force
+    passed its limit). The runtime ends the program with a safety error at its line."""
+
+
 @runtime_checkable
 class Backend(Protocol):
     name: str
@@ -53,3 +58,6 @@ class Backend(Protocol):
 
     def close(self) -> None:
         """Release resources (renderers, viewers, connections)."""
+
+    def report_fields(self) -> dict:
+        """Backend-specific entries for the run report (scene, objects, sensor peaks...)."""

@@ -63,3 +63,6 @@ class KinematicBackend:
 
     def close(self) -> None:
         """Nothing to release."""
+
+    def report_fields(self) -> dict:
+        return {}

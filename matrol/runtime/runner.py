@@ -18,7 +18,7 @@ import numpy as np
 from matrol.language import ast
 from matrol.language.diagnostics import Diagnostic, Severity
 from matrol.motion.arm import Arm
-from matrol.robots.backend import Backend
+from matrol.robots.backend import Backend, SafetyStop
 from matrol.runtime.builtins import make_namespace
 from matrol.runtime.interpreter import Interpreter, ProgramError
 from matrol.runtime.scheduler import Scheduler, Task
@@ -86,6 +86,8 @@ class Run:
             self.error, self.error_kind = exc.diagnostic, exc.kind
             self.status = "error"
             self._stop()
+        except SafetyStop as exc:
+            self._fail("R002", f"safety stop: {exc}", "safety", "", brake=False)
         except KeyboardInterrupt:
             self.status = "interrupted"
             self._stop()
@@ -94,12 +96,15 @@ class Run:
             log.close()
         return self.status
 
-    def _fail(self, code: str, message: str, kind: str, hint: str = "") -> None:
+    def _fail(self, code: str, message: str, kind: str, hint: str = "", brake: bool = True):
         span = self._current_span()
         self.error = Diagnostic(Severity.ERROR, code, message, span, hint=hint)
         self.error_kind = kind
         self.status = "error"
-        self._stop()
+        if brake:
+            self._stop()
+        else:  # a protective stop: the backend has stopped the arm itself
+            self.arm.hold_here()
 
     def _current_span(self) -> ast.Span:
         line = self.interpreter.line or 1
@@ -132,7 +137,7 @@ class Run:
                 "col": span.col,
             }
         ns = self.namespace
-        return {
+        report = {
             "program": self.program.path,
             "status": self.status,
             "error": err,
@@ -155,6 +160,12 @@ class Run:
                 "max_joint_speed_ratio": arm.max_joint_speed_ratio,
             },
         }
+        for key, value in backend.report_fields().items():
+            if isinstance(value, dict) and isinstance(report.get(key), dict):
+                report[key].update(value)
+            else:
+                report[key] = value
+        return report
 
 
 class _CsvLog:

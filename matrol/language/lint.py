@@ -1,0 +1,755 @@
+"""Static checks on a MatRoL program, without running it.
+
+`lint(program)` returns diagnostics sorted by (line, col); `lint_source(source, path)`
+first parses, so syntax errors come back as diagnostics too: it never raises for bad
+MatRoL. The checks and their codes (diagnostics.CODES):
+
+- labels: GOSUB/GOTO to an undefined label (E101), a duplicate LABEL (E102);
+- control flow, on a graph with one node per statement (below): RETURN reachable from
+  the main program (E103), a subroutine falling into the next LABEL (W201),
+  unreachable code (W202);
+- frames: a numbered frame used where no FRAME statement can have set it (E104);
+- FOR/NEXT variables that differ (E105);
+- constants (a small folder over literals): SPEED/ACC outside (0, 1] (E106), a 7-vector
+  whose quaternion is off unit length by more than 1% (W203), a constant pose that is
+  not a pose (E110), a constant pose the robot cannot reach (E108, inverse kinematics);
+- `!` blocks that are not valid Python (E107), unknown TRAJECTORY modes (E109),
+  GLOBALs never used (W204).
+
+Control flow. Each statement is a node, plus one node per REPEAT for its UNTIL test.
+Edges: to the next statement (fall), GOTO to its label (jump), GOSUB both to the next
+statement (it comes back) and to its label (call), FOR and UNTIL back to the loop
+start; RETURN, STOP and END have none. The main program is what the first statement
+reaches without following calls; a subroutine is what a GOSUB target reaches. Code
+reached from neither the entry nor any label that a GOSUB or GOTO names is
+unreachable; a final END (the BASIC end-of-listing mark) is exempt.
+
+Frames (E104) are checked along that flow: a use is an error when no path from the
+entry (following calls, and from every RETURN back to every GOSUB) passes a FRAME
+statement for that number. This is sound, never a false error, as long as frames are
+only set by FRAME statements; unreachable uses are left to W202 unless the frame is
+defined nowhere at all.
+"""
+
+from __future__ import annotations
+
+import ast as pyast
+import difflib
+import math
+import re
+from collections import deque
+from functools import cache, lru_cache
+
+import numpy as np
+
+from matrol.language import ast
+from matrol.language.diagnostics import Diagnostic, MatrolError, error, warning
+from matrol.language.parser import parse
+from matrol.motion.pose import as_pose, offset_base, quat_norm_error
+
+TRAJECTORY_MODES = ("cartesian", "joint", "trapezoid", "quintic", "minjerk")
+QUAT_TOLERANCE = 0.01
+"""W203 above this | |q| - 1 |: the listing's 0.707 (|q| = 0.99985) passes."""
+REACH_POS_TOL = 1e-3
+REACH_ORI_TOL = 1e-2
+"""E108 only when IK misses by more than 1 mm or about 0.6 deg: a hair is reachable."""
+ROBOT = "pa10"
+_MAX_FOLD_DEPTH = 64  # deeper expressions are simply not treated as constants
+
+_FALL, _JUMP, _CALL = "fall", "jump", "call"
+_EXIT = -1
+
+
+def lint_source(
+    source: str, path: str = "<input>", *, check_reach: bool = True
+) -> list[Diagnostic]:
+    """Parse and lint `source`; syntax errors are returned as diagnostics."""
+    try:
+        program = parse(source, path)
+    except MatrolError as exc:
+        return _sorted(exc.diagnostics)
+    return lint(program, check_reach=check_reach)
+
+
+def lint(program: ast.Program, *, check_reach: bool = True) -> list[Diagnostic]:
+    """Every diagnostic for `program`, sorted by (line, col)."""
+    diags: list[Diagnostic] = []
+    lines = program.source.splitlines()
+    flow = _Flow(program.body)
+    facts = _Facts(flow)
+    _check_labels(flow, diags)
+    _check_flow(flow, program.body, diags)
+    _check_frames(flow, facts, diags)
+    _check_constants(flow, diags, check_reach)
+    _check_statements(flow, facts, lines, diags)
+    return _sorted(diags)
+
+
+def _sorted(diags: list[Diagnostic]) -> list[Diagnostic]:
+    return sorted(diags, key=lambda d: (d.span.line, d.span.col, d.code))
+
+
+# ---- the flow graph -------------------------------------------------------------------
+
+
+class _Flow:
+    """Statements in walk order (node i), then one UNTIL node per REPEAT; edges in `succ`."""
+
+    def __init__(self, body: list[ast.Stmt]) -> None:
+        self.stmts: list[ast.Stmt] = list(ast.walk_statements(body))
+        self.n_stmts = len(self.stmts)
+        self._index = {id(s): i for i, s in enumerate(self.stmts)}
+        self.succ: list[list[tuple[int, str]]] = [[] for _ in self.stmts]
+        self.until_node: dict[int, int] = {}
+        self.labels: dict[str, int] = {}
+        for i, stmt in enumerate(self.stmts):
+            if isinstance(stmt, ast.Label):
+                self.labels.setdefault(stmt.name, i)
+        self.return_points: list[int] = []
+        self.entry = self._block(body, _EXIT)
+
+    def _block(self, body: list[ast.Stmt], cont: int) -> int:
+        """Wire `body` so that its end goes to `cont`; return its entry node."""
+        nxt = cont
+        for stmt in reversed(body):
+            nxt = self._stmt(stmt, nxt)
+        return nxt
+
+    def _stmt(self, stmt: ast.Stmt, nxt: int) -> int:
+        i = self._index[id(stmt)]
+        out = self.succ[i]
+        if isinstance(stmt, ast.Goto):
+            if stmt.label in self.labels:
+                out.append((self.labels[stmt.label], _JUMP))
+        elif isinstance(stmt, ast.Gosub):
+            out.append((nxt, _FALL))
+            if stmt.label in self.labels:
+                out.append((self.labels[stmt.label], _CALL))
+            self.return_points.append(nxt)
+        elif isinstance(stmt, (ast.Return, ast.StopStmt, ast.EndStmt)):
+            pass
+        elif isinstance(stmt, ast.If):
+            for _, branch in stmt.branches:
+                out.append((self._block(branch, nxt), _FALL))
+            out.append((self._block(stmt.orelse, nxt), _FALL))
+        elif isinstance(stmt, ast.For):  # the loop may run zero times
+            out.append((self._block(stmt.body, i), _FALL))
+            out.append((nxt, _FALL))
+        elif isinstance(stmt, ast.Repeat):
+            until = len(self.succ)
+            self.succ.append([])
+            self.stmts.append(stmt)
+            self.until_node[i] = until
+            start = self._block(stmt.body, until)
+            out.append((start, _FALL))
+            self.succ[until] += [(start, _JUMP), (nxt, _FALL)]
+        else:
+            out.append((nxt, _FALL))
+        return i
+
+    def reach(self, roots: list[int], follow_calls: bool) -> dict[int, tuple[int, str] | None]:
+        """Nodes reachable from `roots`, each with the (node, edge kind) it was reached by."""
+        parent: dict[int, tuple[int, str] | None] = {r: None for r in roots if r >= 0}
+        queue = deque(parent)
+        while queue:
+            n = queue.popleft()
+            for t, kind in self.succ[n]:
+                if t < 0 or t in parent or (kind == _CALL and not follow_calls):
+                    continue
+                parent[t] = (n, kind)
+                queue.append(t)
+        return parent
+
+    def referenced_labels(self, kinds: tuple[type, ...]) -> list[int]:
+        """Label nodes named by a statement of one of `kinds` (GOSUB, GOTO), anywhere."""
+        found = {
+            self.labels[s.label]
+            for s in self.stmts[: self.n_stmts]
+            if isinstance(s, kinds) and s.label in self.labels
+        }
+        return sorted(found)
+
+
+class _Facts:
+    """One pass over every expression: names used and frame references per node."""
+
+    def __init__(self, flow: _Flow) -> None:
+        self.names: set[str] = set()
+        self.frame_uses: dict[int, list[ast.FrameRef]] = {}
+        for i, stmt in enumerate(flow.stmts[: flow.n_stmts]):
+            if isinstance(stmt, (ast.Assign, ast.IndexAssign)):
+                self.names.add(stmt.target)
+            elif isinstance(stmt, ast.For):
+                self.names.add(stmt.var)
+            elif isinstance(stmt, ast.Escape):
+                self.names |= _python_names(stmt.code)
+            if isinstance(stmt, ast.Repeat):  # UNTIL runs at its own node
+                self._scan(flow.until_node[i], [stmt.until])
+            else:
+                self._scan(i, list(ast.child_expressions(stmt)))
+
+    def _scan(self, node: int, exprs: list[ast.Expr]) -> None:
+        stack = exprs  # iterative: expressions can nest deeper than Python recursion
+        while stack:
+            expr = stack.pop()
+            if isinstance(expr, ast.Name):
+                self.names.add(expr.id)
+            elif isinstance(expr, ast.FrameRef):
+                self.frame_uses.setdefault(node, []).append(expr)
+            else:
+                stack.extend(ast.child_expressions(expr))
+
+
+# ---- labels and control flow ------------------------------------------------------------
+
+
+def _name_span(stmt: ast.Stmt, name: str) -> ast.Span:
+    """The span of the name that ends `stmt` (GOSUB x, GOTO x, LABEL x)."""
+    s = stmt.span
+    return ast.Span(s.path, s.end_line, max(1, s.end_col - len(name)), s.end_line, s.end_col)
+
+
+def _check_labels(flow: _Flow, diags: list[Diagnostic]) -> None:
+    names = list(flow.labels)
+    for stmt in flow.stmts[: flow.n_stmts]:
+        if isinstance(stmt, ast.Label) and flow.stmts[flow.labels[stmt.name]] is not stmt:
+            first = flow.stmts[flow.labels[stmt.name]]
+            diags.append(
+                error(
+                    "E102",
+                    f"duplicate LABEL {stmt.name}",
+                    _name_span(stmt, stmt.name),
+                    f"first defined at line {first.span.line}",
+                    "rename one of them; GOSUB and GOTO go to the first",
+                )
+            )
+        elif isinstance(stmt, (ast.Gosub, ast.Goto)) and stmt.label not in flow.labels:
+            keyword = "GOSUB" if isinstance(stmt, ast.Gosub) else "GOTO"
+            close = difflib.get_close_matches(stmt.label, names, n=1)
+            hint = f"did you mean '{close[0]}'?" if close else f"add LABEL {stmt.label}"
+            diags.append(
+                error(
+                    "E101",
+                    f"{keyword} to undefined label '{stmt.label}'",
+                    _name_span(stmt, stmt.label),
+                    "no LABEL with this name",
+                    hint,
+                )
+            )
+
+
+_TERMINATORS = {ast.StopStmt: "STOP", ast.EndStmt: "END", ast.Goto: "GOTO", ast.Return: "RETURN"}
+
+
+def _check_flow(flow: _Flow, body: list[ast.Stmt], diags: list[Diagnostic]) -> None:
+    main = flow.reach([flow.entry], follow_calls=False)
+    subs = flow.reach(flow.referenced_labels((ast.Gosub,)), follow_calls=True)
+    anywhere = flow.reach(
+        [flow.entry, *flow.referenced_labels((ast.Gosub, ast.Goto))], follow_calls=True
+    )
+    for n in main:
+        if n < flow.n_stmts and isinstance(flow.stmts[n], ast.Return):
+            diags.append(
+                error(
+                    "E103",
+                    "RETURN reachable outside a subroutine",
+                    flow.stmts[n].span,
+                    "the main program can get here",
+                    _how_main_reaches(flow, main, n),
+                )
+            )
+    warned: set[int] = set()
+    for n in subs:
+        for t, kind in flow.succ[n]:
+            if kind != _FALL or t < 0 or t in warned or t >= flow.n_stmts:
+                continue
+            label = flow.stmts[t]
+            if isinstance(label, ast.Label):
+                warned.add(t)
+                name = flow.stmts[_root(subs, n)]
+                sub = name.name if isinstance(name, ast.Label) else "?"
+                diags.append(
+                    warning(
+                        "W201",
+                        f"subroutine '{sub}' falls through into LABEL {label.name}",
+                        label.span,
+                        "reached without RETURN",
+                        f"end '{sub}' with RETURN (or GOTO, STOP, END) before this label",
+                    )
+                )
+    _check_unreachable(flow, body, anywhere, diags)
+
+
+def _root(parent: dict[int, tuple[int, str] | None], n: int) -> int:
+    while (step := parent[n]) is not None:
+        n = step[0]
+    return n
+
+
+def _how_main_reaches(flow: _Flow, main: dict[int, tuple[int, str] | None], n: int) -> str:
+    """Explain how the main program gets to RETURN node `n`: the subroutine it entered."""
+    subs = set(flow.referenced_labels((ast.Gosub,)))
+    entered: tuple[int, str] | None = None  # (label node, edge kind), nearest the entry
+    while (step := main[n]) is not None:
+        prev, kind = step
+        if n in subs or (entered is None and isinstance(flow.stmts[n], ast.Label)):
+            entered = (n, kind)
+        n = prev
+    if entered is None:
+        return "RETURN only ends a subroutine; use STOP or END to end the main program"
+    label, kind = entered
+    stmt = flow.stmts[label]
+    assert isinstance(stmt, ast.Label)
+    if kind == _JUMP:
+        return f"GOTO {stmt.name} jumps into it; call it with GOSUB instead"
+    return (
+        f"the main program runs on into LABEL {stmt.name} (line {stmt.span.line}); "
+        "put STOP before the label"
+    )
+
+
+def _check_unreachable(
+    flow: _Flow, body: list[ast.Stmt], reached: dict, diags: list[Diagnostic]
+) -> None:
+    final_end = body[-1] if body and isinstance(body[-1], ast.EndStmt) else None
+    in_dead_run = False
+    for i in range(flow.n_stmts):
+        stmt = flow.stmts[i]
+        if i in reached or stmt is final_end:
+            in_dead_run = False
+            continue
+        if in_dead_run:
+            continue
+        in_dead_run = True
+        prev = flow.stmts[i - 1] if i else None
+        if isinstance(stmt, ast.Label):
+            label = f"no GOSUB or GOTO names {stmt.name}"
+        elif type(prev) in _TERMINATORS:
+            label = f"after {_TERMINATORS[type(prev)]} at line {prev.span.line}"
+        else:
+            label = "no path leads here"
+        diags.append(
+            warning(
+                "W202",
+                "unreachable code",
+                stmt.span,
+                label,
+                "remove it, or start it with a LABEL that GOSUB or GOTO names",
+            )
+        )
+
+
+# ---- frames ----------------------------------------------------------------------------
+
+
+def _check_frames(flow: _Flow, facts: _Facts, diags: list[Diagnostic]) -> None:
+    if not facts.frame_uses:
+        return
+    defs: dict[int, list[ast.FrameDef]] = {}
+    for stmt in flow.stmts[: flow.n_stmts]:
+        if isinstance(stmt, ast.FrameDef) and isinstance(stmt.key, int):
+            defs.setdefault(stmt.key, []).append(stmt)
+    bit = {number: 1 << k for k, number in enumerate(sorted(defs))}
+    gen = [0] * len(flow.succ)
+    for i, stmt in enumerate(flow.stmts[: flow.n_stmts]):
+        if isinstance(stmt, ast.FrameDef) and isinstance(stmt.key, int):
+            gen[i] = bit[stmt.key]
+    defined = _may_define(flow, gen)
+    for node, uses in facts.frame_uses.items():
+        for ref in uses:
+            if ref.number not in defs:
+                diags.append(
+                    error(
+                        "E104",
+                        f"frame {ref.number} is never defined",
+                        ref.span,
+                        "no FRAME statement sets it",
+                        f"define it first: FRAME {ref.number} = [x y z qw qx qy qz]",
+                    )
+                )
+            elif node in defined and not defined[node] & bit[ref.number]:
+                lines = ", ".join(str(d.span.line) for d in defs[ref.number])
+                diags.append(
+                    error(
+                        "E104",
+                        f"frame {ref.number} is used before it is defined",
+                        ref.span,
+                        "no FRAME statement for it can have run yet",
+                        f"FRAME {ref.number} is set at line {lines}, never before this point",
+                    )
+                )
+
+
+def _may_define(flow: _Flow, gen: list[int]) -> dict[int, int]:
+    """For each node reachable from the entry: the frames some path there has defined."""
+    returns = [(p, _JUMP) for p in flow.return_points]
+    defined: dict[int, int] = {}
+    if flow.entry < 0:
+        return defined
+    defined[flow.entry] = 0
+    work = [flow.entry]
+    while work:
+        n = work.pop()
+        out = defined[n] | gen[n]
+        edges = flow.succ[n]
+        if n < flow.n_stmts and isinstance(flow.stmts[n], ast.Return):
+            edges = returns  # over-approximated: back to every GOSUB
+        for t, _ in edges:
+            if t < 0:
+                continue
+            old = defined.get(t)
+            if old is None or out & ~old:
+                defined[t] = out if old is None else old | out
+                work.append(t)
+    return defined
+
+
+# ---- constants -------------------------------------------------------------------------
+
+Value = float | np.ndarray
+
+
+class _Folder:
+    """Values of literal expressions; None for anything that is not a constant."""
+
+    def __init__(self, frames: dict[int, np.ndarray]) -> None:
+        self.frames = frames
+
+    def fold(self, expr: ast.Expr, depth: int = 0) -> Value | None:
+        if depth > _MAX_FOLD_DEPTH:
+            return None
+        d = depth + 1
+        if isinstance(expr, ast.Number):
+            return expr.value
+        if isinstance(expr, ast.FrameRef):
+            pose = self.frames.get(expr.number)
+            return None if pose is None else pose.reshape(1, 7)
+        if isinstance(expr, ast.Unary) and expr.op in "+-":
+            v = self.fold(expr.operand, d)
+            return None if v is None else (v if expr.op == "+" else -v)
+        if isinstance(expr, ast.Transpose):
+            v = self.fold(expr.operand, d)
+            return v.T if isinstance(v, np.ndarray) else v
+        if isinstance(expr, ast.Matrix):
+            return self._matrix(expr, d)
+        if isinstance(expr, ast.Binary):
+            return self._binary(expr, d)
+        return None
+
+    def _matrix(self, expr: ast.Matrix, depth: int) -> np.ndarray | None:
+        rows = []
+        for row in expr.rows:
+            parts = []
+            for element in row:
+                v = self.fold(element, depth)
+                if v is None:
+                    return None
+                parts.append(np.atleast_2d(np.asarray(v, dtype=float)))
+            parts = [p for p in parts if p.size]
+            if not parts:
+                continue
+            if len({p.shape[0] for p in parts}) != 1:
+                return None
+            rows.append(np.hstack(parts))
+        if not rows:
+            return np.zeros((0, 0))
+        if len({r.shape[1] for r in rows}) != 1:
+            return None
+        return np.vstack(rows)
+
+    def _binary(self, expr: ast.Binary, depth: int) -> Value | None:
+        left = self.fold(expr.left, depth)
+        right = self.fold(expr.right, depth) if left is not None else None
+        if left is None or right is None:
+            return None
+        if expr.op in "+-" and _vector(left, 7) is not None:
+            offset = _vector(right, 3)
+            offset = _vector(right, 6) if offset is None else offset
+            if offset is not None:  # MatRoL `F + d`: a base-frame offset
+                sign = 1.0 if expr.op == "+" else -1.0
+                pose = _to_pose(left)
+                return None if pose is None else offset_base(pose, sign * offset).reshape(1, 7)
+        if isinstance(left, float) and isinstance(right, float):
+            if expr.op == "+":
+                return left + right
+            if expr.op == "-":
+                return left - right
+            if expr.op in ("*", ".*"):
+                return left * right
+            if expr.op in ("/", "./") and right != 0.0:
+                return left / right
+        return None
+
+
+def _vector(value: Value, n: int) -> np.ndarray | None:
+    """`value` as a flat n-vector if it is a row or column of n numbers."""
+    if isinstance(value, np.ndarray) and value.size == n and max(value.shape) == n:
+        return value.ravel()
+    return None
+
+
+def _scalar(value: Value | None) -> float | None:
+    if isinstance(value, float):
+        return value
+    if isinstance(value, np.ndarray) and value.size == 1:
+        return float(value.ravel()[0])
+    return None
+
+
+def _to_pose(value: Value) -> np.ndarray | None:
+    try:
+        return _pose_or_raise(value)
+    except ValueError:
+        return None
+
+
+def _pose_or_raise(value: Value) -> np.ndarray:
+    v = _vector(value, 7)
+    if v is not None:
+        return as_pose(v)
+    if isinstance(value, np.ndarray) and value.shape in ((4, 4), (3, 4)):
+        return as_pose(value)
+    size = value.size if isinstance(value, np.ndarray) else 1
+    raise ValueError(f"a pose is [x y z qw qx qy qz] or a 4x4 matrix, not {size} value(s)")
+
+
+def _pose_targets(flow: _Flow) -> list[ast.Expr]:
+    """Expressions in pose position: FRAME right-hand sides, MOVE and APPRO targets."""
+    out: list[ast.Expr] = []
+    for stmt in flow.stmts[: flow.n_stmts]:
+        if isinstance(stmt, ast.FrameDef):
+            out.append(stmt.value)
+        elif isinstance(stmt, (ast.Move, ast.Appro)):
+            out.append(stmt.target)
+    return out
+
+
+def _constant_frames(flow: _Flow) -> dict[int, np.ndarray]:
+    """Frames set by exactly one FRAME statement whose value folds to a pose."""
+    defs: dict[int | str, list[ast.FrameDef]] = {}
+    for stmt in flow.stmts[: flow.n_stmts]:
+        if isinstance(stmt, ast.FrameDef):
+            defs.setdefault(stmt.key, []).append(stmt)
+    frames: dict[int, np.ndarray] = {}
+    folder = _Folder(frames)
+    for key, stmts in defs.items():
+        if isinstance(key, int) and len(stmts) == 1:
+            value = folder.fold(stmts[0].value)
+            pose = None if value is None else _to_pose(value)
+            if pose is not None:
+                frames[key] = pose
+    return frames
+
+
+def _check_constants(flow: _Flow, diags: list[Diagnostic], check_reach: bool) -> None:
+    with np.errstate(all="ignore"):  # folding overflow is the runtime's business
+        folder = _Folder(_constant_frames(flow))
+        for stmt in flow.stmts[: flow.n_stmts]:
+            if isinstance(stmt, (ast.Speed, ast.Acc)):
+                _check_fraction(stmt, folder, diags)
+        reach: list[tuple[ast.Expr, np.ndarray]] = []
+        for target in _pose_targets(flow):
+            pose = _check_pose(target, folder, diags)
+            if pose is not None and not isinstance(target, ast.FrameRef):
+                reach.append((target, pose))  # a bare frame is checked where it is set
+    if check_reach:
+        for target, pose in reach:
+            _check_reach(target, pose, diags)
+
+
+def _check_fraction(stmt: ast.Speed | ast.Acc, folder: _Folder, diags: list[Diagnostic]) -> None:
+    value = _scalar(folder.fold(stmt.value))
+    if value is None or 0.0 < value <= 1.0:
+        return
+    word = "SPEED" if isinstance(stmt, ast.Speed) else "ACC"
+    what = "speed" if word == "SPEED" else "acceleration"
+    diags.append(
+        error(
+            "E106",
+            f"{word} {value:g} is outside (0, 1]",
+            stmt.value.span,
+            f"a fraction of the robot's maximum {what}",
+            f"{word} 1 is the robot's full {what}; use a value in (0, 1]",
+        )
+    )
+
+
+def _check_pose(target: ast.Expr, folder: _Folder, diags: list[Diagnostic]) -> np.ndarray | None:
+    """W203 on the literal a pose starts from, E110 if it is no pose; the folded pose."""
+    base = target
+    while isinstance(base, ast.Binary) and base.op in "+-":
+        base = base.left
+    if not isinstance(base, ast.FrameRef):
+        raw = folder.fold(base)
+        v = None if raw is None else _vector(raw, 7)
+        if v is not None and np.all(np.isfinite(v)) and np.any(v[3:]):
+            err = quat_norm_error(v)
+            if err > QUAT_TOLERANCE:
+                diags.append(
+                    warning(
+                        "W203",
+                        f"quaternion is not unit length (|q| = {np.linalg.norm(v[3:]):.4g})",
+                        base.span,
+                        "[x y z qw qx qy qz]: qw^2 + qx^2 + qy^2 + qz^2 should be 1",
+                        "matrol normalises it; check the numbers (or the order, scalar first)",
+                    )
+                )
+    value = folder.fold(target)
+    if value is None:
+        return None
+    try:
+        return _pose_or_raise(value)
+    except ValueError as exc:
+        diags.append(error("E110", "malformed pose", target.span, str(exc)))
+        return None
+
+
+@cache
+def _robot():
+    from matrol.robots.model import RobotModel  # pinocchio: only when a reach check runs
+
+    return RobotModel.load(ROBOT)
+
+
+@lru_cache(maxsize=4096)
+def _ik_miss(pose: tuple[float, ...]) -> tuple[float, float] | None:
+    """(position, orientation) miss of the best IK solution, or None if reachable."""
+    result = _robot().ik(np.array(pose))
+    if result.ok or (result.pos_err <= REACH_POS_TOL and result.ori_err <= REACH_ORI_TOL):
+        return None
+    return result.pos_err, result.ori_err
+
+
+def _check_reach(target: ast.Expr, pose: np.ndarray, diags: list[Diagnostic]) -> None:
+    miss = _ik_miss(tuple(np.round(pose, 9).tolist()))
+    if miss is None:
+        return
+    pos_err, ori_err = miss
+    diags.append(
+        error(
+            "E108",
+            f"the {ROBOT.upper()} cannot reach this frame",
+            target.span,
+            f"best reach misses it by {pos_err * 1000:.0f} mm and {math.degrees(ori_err):.1f} deg",
+            "frames are in metres in the robot base frame; check the numbers",
+        )
+    )
+
+
+# ---- statement checks ------------------------------------------------------------------
+
+
+def _check_statements(
+    flow: _Flow, facts: _Facts, lines: list[str], diags: list[Diagnostic]
+) -> None:
+    for stmt in flow.stmts[: flow.n_stmts]:
+        if isinstance(stmt, ast.For):
+            _check_for(stmt, diags)
+        elif isinstance(stmt, ast.Trajectory):
+            _check_trajectory(stmt, diags)
+        elif isinstance(stmt, ast.Escape):
+            _check_escape(stmt, diags)
+        elif isinstance(stmt, ast.Global):
+            for name in stmt.names:
+                if name not in facts.names:
+                    diags.append(
+                        warning(
+                            "W204",
+                            f"GLOBAL {name} is never used",
+                            _global_name_span(stmt, name, lines),
+                            "declared here only",
+                            "remove it, or use it (programs share GLOBALs)",
+                        )
+                    )
+
+
+def _check_for(stmt: ast.For, diags: list[Diagnostic]) -> None:
+    if stmt.next_var is None or stmt.next_var == stmt.var:
+        return
+    diags.append(
+        error(
+            "E105",
+            f"NEXT {stmt.next_var} closes FOR {stmt.var}",
+            stmt.next_span or stmt.span,
+            f"expected NEXT {stmt.var} (or a bare NEXT)",
+            f"the loop at line {stmt.span.line} counts {stmt.var}",
+        )
+    )
+
+
+def _check_trajectory(stmt: ast.Trajectory, diags: list[Diagnostic]) -> None:
+    for mode, span in zip(stmt.modes, stmt.mode_spans):
+        if mode in TRAJECTORY_MODES:
+            continue
+        close = difflib.get_close_matches(mode, TRAJECTORY_MODES, n=1)
+        diags.append(
+            error(
+                "E109",
+                f"unknown TRAJECTORY mode '{mode}'",
+                span,
+                f"did you mean '{close[0]}'?" if close else "not a trajectory mode",
+                "modes: " + ", ".join(TRAJECTORY_MODES),
+            )
+        )
+
+
+def _check_escape(stmt: ast.Escape, diags: list[Diagnostic]) -> None:
+    try:
+        compile(stmt.code, "<escape>", "exec", pyast.PyCF_ONLY_AST)
+    except SyntaxError as exc:
+        diags.append(
+            error("E107", f"`!` block is not valid Python: {exc.msg}", _escape_span(stmt, exc))
+        )
+    except ValueError as exc:  # e.g. a NUL character on older Pythons
+        diags.append(error("E107", f"`!` block is not valid Python: {exc}", stmt.span))
+
+
+def _escape_span(stmt: ast.Escape, exc: SyntaxError) -> ast.Span:
+    """Map Python's (lineno, offset) in the joined block back to the MatRoL source."""
+    if not exc.lineno:
+        return stmt.span
+    k = min(exc.lineno, len(stmt.lines)) - 1
+    line = stmt.lines[k]
+    offset = exc.offset or 1
+    if exc.lineno > len(stmt.lines):
+        offset = len(line.code) + 1
+    offset = max(1, min(offset, len(line.code) + 1))
+    col = line.col + offset - 1
+    width = 1
+    if exc.end_lineno == exc.lineno and exc.end_offset and exc.end_offset > offset:
+        width = min(exc.end_offset, len(line.code) + 1) - offset
+    return ast.Span(stmt.span.path, line.line, col, line.line, col + max(1, width))
+
+
+def _python_names(code: str) -> set[str]:
+    """Names an escape mentions (every identifier-looking word if it does not parse)."""
+    try:
+        tree = pyast.parse(code)
+    except (SyntaxError, ValueError, RecursionError, MemoryError):
+        return set(_IDENTIFIER.findall(code))
+    names: set[str] = set()
+    for node in pyast.walk(tree):
+        if isinstance(node, pyast.Name):
+            names.add(node.id)
+        elif isinstance(node, (pyast.Global, pyast.Nonlocal)):
+            names.update(node.names)
+    return names
+
+
+_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z_0-9]*")
+
+
+def _global_name_span(stmt: ast.Global, name: str, lines: list[str]) -> ast.Span:
+    """Find `name` in the GLOBAL statement's own text (comments and `...` tails cut)."""
+    s = stmt.span
+    word = re.compile(rf"(?<![A-Za-z_0-9]){re.escape(name)}(?![A-Za-z_0-9])")
+    for number in range(s.line, min(s.end_line, len(lines)) + 1):
+        text = lines[number - 1]
+        start = s.col - 1 if number == s.line else 0
+        end = s.end_col - 1 if number == s.end_line else len(text)
+        text = re.split(r"%|\.\.\.", text[:end])[0]
+        if number == s.line:  # skip the keyword itself (GLOBAL global_x is fine)
+            start += len("GLOBAL")
+        if m := word.search(text, start):
+            return ast.Span(s.path, number, m.start() + 1, number, m.end() + 1)
+    return s
