@@ -77,7 +77,9 @@ class Arm:
         # Limit monitor (the report's "limits").
         self.joint_limit_violations = 0
         self.max_joint_speed_ratio = 0.0
-        self._ratio = np.zeros(n)
+        self._q_lo = (model.q_min - 1e-9).tolist()
+        self._q_hi = (model.q_max + 1e-9).tolist()
+        self._inv_qd_max = (1.0 / model.qd_max).tolist()
         self.hold_here()
 
     # --- state ----------------------------------------------------------------------
@@ -228,14 +230,19 @@ class Arm:
         return self.backend.time - self._t0 > 0.1 and float(np.abs(qd).max()) < NULLMOVE_TOL_RAD
 
     def _monitor(self, q: Array, qd: Array) -> None:
-        m = self.model
-        r = self._ratio
-        np.abs(qd, out=r)
-        r /= m.qd_max
-        peak = r.max()
-        if peak > self.max_joint_speed_ratio:
-            self.max_joint_speed_ratio = float(peak)
-        if (q < m.q_min - 1e-9).any() or (q > m.q_max + 1e-9).any():
+        # Plain floats: for 7 joints a Python loop is cheaper than five numpy calls.
+        peak = self.max_joint_speed_ratio
+        violated = False
+        for qi, lo, hi, v, inv in zip(
+            q.tolist(), self._q_lo, self._q_hi, qd.tolist(), self._inv_qd_max, strict=True
+        ):
+            ratio = abs(v) * inv
+            if ratio > peak:
+                peak = ratio
+            if qi < lo or qi > hi:
+                violated = True
+        self.max_joint_speed_ratio = peak
+        if violated:
             self.joint_limit_violations += 1
 
 

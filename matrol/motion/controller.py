@@ -51,6 +51,7 @@ import math
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.linalg.lapack import dposv as _dposv
 
 from matrol.motion.rotations import matrix_to_quat, quat_error
 from matrol.robots.model import RobotModel
@@ -118,7 +119,6 @@ class TaskController:
 
         # Per-tick buffers.
         self._xdot = np.zeros(6)
-        self._r6 = np.zeros(6)
         self._f6 = np.zeros(6)
         self._xi = np.zeros(n)
         self._a = np.zeros(n)
@@ -126,7 +126,7 @@ class TaskController:
         self._jw = np.zeros((6, n))
         self._A = np.zeros((6, 6))
         self._A_diag = self._A.reshape(-1)[::7]  # view of the diagonal, for + lambda^2
-        self._rhs = np.zeros((6, 2))
+        self._rhs = np.zeros((6, 2), order="F")
         self.qd: Array = np.zeros(n)
 
     # --- null space ---------------------------------------------------------------
@@ -189,37 +189,41 @@ class TaskController:
         np.subtract(self.q_null, q, out=xi)
         xi *= self.kn
 
-        # Eq. 3, damped: A = J W^-1 J^T + lambda^2 I.
+        # Eq. 3, damped: A = J W^-1 J^T + lambda^2 I. A is symmetric positive definite
+        # away from singularities: one Cholesky solve (LAPACK dposv) gives the solution
+        # and, from the factor's diagonal, w = sqrt(det A) = prod(diag L).
         jw = self._jw
         np.multiply(J, self._w_inv, out=jw)  # J W^-1
         np.dot(jw, J.T, out=self._A)
-        w = math.sqrt(max(np.linalg.det(self._A), 0.0))
+        j = self._exact_joint
+        rhs = self._rhs
+        if j is None:  # Eq. 2 as qdot = xi + Jbar (xdot - J xi)
+            r = rhs[:, 0]
+            np.dot(J, xi, out=r)
+            np.subtract(xdot, r, out=r)
+        else:  # exact single-joint null motion: A [y, z] = [xdot, J_j]
+            rhs[:, 0] = xdot
+            rhs[:, 1] = J[:, j]
+        factor, sol, info = _dposv(self._A, rhs)
+        w = math.prod(factor.diagonal().tolist()) if info == 0 else 0.0
         self.manipulability = w
         if w < self.w_threshold:
             lam = self.lambda_max * (1.0 - w / self.w_threshold)
             self._A_diag += lam * lam
+            factor, sol, info = _dposv(self._A, rhs)
         else:
             lam = 0.0
         self.damping = lam
 
-        j = self._exact_joint
         if j is not None:
-            return self._exact_null_step(q, j)
-
-        # Eq. 2: qdot = xi + Jbar (xdot - J xi), Jbar y = W^-1 J^T A^-1 y.
-        r = self._r6
-        np.dot(J, xi, out=r)
-        np.subtract(xdot, r, out=r)
-        np.dot(jw.T, np.linalg.solve(self._A, r), out=self.qd)
+            return self._exact_null_step(q, j, sol)
+        # Jbar y = W^-1 J^T A^-1 y.
+        np.dot(jw.T, sol[:, 0], out=self.qd)
         self.qd += xi
         return self._limit(q)
 
-    def _exact_null_step(self, q: Array, j: int) -> Array:
+    def _exact_null_step(self, q: Array, j: int, yz: Array) -> Array:
         """Eq. 2 with xi = c e_j scaled by 1 / N_jj (module docstring)."""
-        rhs = self._rhs
-        rhs[:, 0] = self._xdot
-        rhs[:, 1] = self.model.jacobian[:, j]
-        yz = np.linalg.solve(self._A, rhs)
         n_jj = 1.0 - float(self._jw[:, j] @ yz[:, 1])
         c = self.kn[j] * (self.q_null[j] - q[j]) / max(n_jj, self.n_min)
         y = yz[:, 0]
