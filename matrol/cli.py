@@ -1,6 +1,7 @@
-"""The `matrol` command line: run and lint MatRoL programs.
+"""The `matrol` command line: run, repl and lint.
 
     matrol run programs/visual_servo.mrl --sim --report run.json
+    matrol repl --sim
     matrol lint programs/*.mrl --format json
 
 Exit codes: 0 ok, 1 program error (syntax, lint, runtime), 2 usage error (bad
@@ -23,6 +24,10 @@ RUN_EXAMPLES = """examples:
   matrol run programs/visual_servo.mrl --sim
   matrol run prog.mrl --backend kinematic --report run.json --log run.csv --log-every 10
   matrol run prog.mrl --set word=MATROL --max-time 60
+"""
+REPL_EXAMPLES = """examples:
+  matrol repl --sim
+  matrol repl --backend kinematic --fast
 """
 LINT_EXAMPLES = """examples:
   matrol lint programs/*.mrl
@@ -74,6 +79,29 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--quiet", action="store_true", help="print nothing but errors")
     run.add_argument("--debug", action="store_true", help="show Python tracebacks")
 
+    repl = sub.add_parser(
+        "repl",
+        help="type MatRoL statements and run them on a live simulated robot",
+        description="An interactive MatRoL prompt: each statement runs at once on the robot. "
+        "Ctrl-C stops a motion, Ctrl-D quits, :help lists the meta-commands.",
+        epilog=REPL_EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    repl_target = repl.add_mutually_exclusive_group()
+    repl_target.add_argument("--sim", action="store_true", help="the simulator (the default)")
+    repl_target.add_argument("--backend", choices=["kinematic"], help="robot backend")
+    repl.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="control rate")
+    repl.add_argument(
+        "--fast", action="store_true", help="do not pace simulated time to the wall clock"
+    )
+    repl.add_argument(
+        "--history",
+        type=Path,
+        default=Path.home() / ".matrol_history",
+        metavar="FILE",
+        help="input history file (default ~/.matrol_history)",
+    )
+
     lint = sub.add_parser(
         "lint",
         help="check MatRoL programs without running them",
@@ -98,6 +126,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "run":
             return cmd_run(args)
+        if args.command == "repl":
+            return cmd_repl(args)
         return cmd_lint(args)
     except UsageError as exc:
         print(f"matrol {args.command}: error: {exc}", file=sys.stderr)
@@ -242,3 +272,24 @@ def cmd_run(args) -> int:
     if status == "interrupted":
         return EXIT_INTERRUPTED
     return EXIT_OK if status == "ok" else EXIT_PROGRAM
+
+
+# --- repl ------------------------------------------------------------------------------
+
+
+def cmd_repl(args) -> int:
+    from matrol.repl import ReplSession, run_prompt
+    from matrol.robots import DEFAULT_SIMULATOR, create_backend
+
+    if not args.rate > 0:
+        raise UsageError(f"--rate must be positive, got {args.rate:g}")
+    if not sys.stdin.isatty():
+        raise UsageError("the REPL needs a terminal; to run a file use `matrol run FILE`")
+    try:
+        backend = create_backend(args.backend or DEFAULT_SIMULATOR, rate_hz=args.rate)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    try:
+        return run_prompt(ReplSession(backend, realtime=not args.fast), args.history)
+    finally:
+        backend.close()

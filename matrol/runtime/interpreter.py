@@ -173,15 +173,24 @@ def _compile_escape(stmt: ast.Escape) -> CodeType:
 class Interpreter:
     """Runs one program against one arm; `run()` is the per-tick coroutine."""
 
-    def __init__(self, program: ast.Program, arm: Arm, namespace: dict) -> None:
+    def __init__(
+        self,
+        program: ast.Program,
+        arm: Arm,
+        namespace: dict,
+        frames: dict[int | str, np.ndarray] | None = None,
+        global_names: list[str] | None = None,
+    ) -> None:
+        """`frames` and `global_names` may be shared with earlier interpreters on the same
+        namespace (the REPL runs each input as a new program on one live robot)."""
         self.program = program
         self.arm = arm
         self.ns = namespace
         compiler = _Compiler()
         self.ops = compiler.program(program.body)
         self.labels = compiler.labels
-        self.frames: dict[int | str, np.ndarray] = {}
-        self.global_names: list[str] = []
+        self.frames: dict[int | str, np.ndarray] = {} if frames is None else frames
+        self.global_names: list[str] = [] if global_names is None else global_names
         self.line = 0
         """Source line of the statement running now (for logs and the live view)."""
         self.finished = False
