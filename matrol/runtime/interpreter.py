@@ -14,6 +14,7 @@ inside a `!` block, at the Python line that failed); the caller stops the arm.
 
 from __future__ import annotations
 
+import keyword
 import math
 import traceback
 from collections.abc import Generator
@@ -23,7 +24,7 @@ from types import CodeType
 import numpy as np
 
 from matrol.language import ast
-from matrol.language.diagnostics import Diagnostic, Severity
+from matrol.language.diagnostics import Diagnostic, MatrolError, Severity, error
 from matrol.motion.arm import INTERPOLATIONS, TIMING_LAWS, Arm, MotionError
 from matrol.motion.pose import as_pose, offset_base, offset_tool
 from matrol.runtime.compiler import FRAME_FN, HERE_FN, compile_expr
@@ -81,7 +82,12 @@ class _Compiler:
 
     @staticmethod
     def _code(expr: ast.Expr | None) -> CodeType | None:
-        return None if expr is None else compile_expr(expr)
+        if expr is None:
+            return None
+        try:
+            return compile_expr(expr)
+        except SyntaxError:  # a MatRoL name that Python reserves (`lambda`, `in`, ...)
+            raise MatrolError([_python_name_error(expr)]) from None
 
     def stmt(self, s: ast.Stmt) -> None:
         c = self._code
@@ -167,7 +173,28 @@ def _escape_filename(stmt: ast.Escape) -> str:
 
 
 def _compile_escape(stmt: ast.Escape) -> CodeType:
-    return compile(stmt.code, _escape_filename(stmt), "exec")
+    try:
+        return compile(stmt.code, _escape_filename(stmt), "exec")
+    except SyntaxError as exc:  # lint says E107 too; loading must not crash on it
+        line = stmt.lines[min(max((exc.lineno or 1) - 1, 0), len(stmt.lines) - 1)]
+        span = ast.Span(stmt.span.path, line.line, line.col, line.line, line.col + len(line.code))
+        raise MatrolError(
+            [error("E107", f"`!` block is not valid Python: {exc.msg}", span)]
+        ) from None
+
+
+def _python_name_error(expr: ast.Expr) -> Diagnostic:
+    """E003 for the first name in `expr` that Python reserves (it cannot be compiled)."""
+    for node in (expr, *ast.walk_expressions(expr)):
+        name = getattr(node, "id", None) or getattr(node, "name", None)
+        if isinstance(node, (ast.Name, ast.Attribute)) and keyword.iskeyword(name):
+            return error(
+                "E003",
+                f"'{name}' is a Python keyword and cannot be used as a name",
+                node.span,
+                hint="`!` escapes share the program's names; choose another name",
+            )
+    return error("E001", "expression cannot be compiled", expr.span)
 
 
 class Interpreter:
@@ -187,7 +214,10 @@ class Interpreter:
         self.arm = arm
         self.ns = namespace
         compiler = _Compiler()
-        self.ops = compiler.program(program.body)
+        try:
+            self.ops = compiler.program(program.body)
+        except MatrolError as exc:  # invalid `!` Python, a name Python reserves
+            raise MatrolError(exc.diagnostics, program.source) from None
         self.labels = compiler.labels
         self.frames: dict[int | str, np.ndarray] = {} if frames is None else frames
         self.global_names: list[str] = [] if global_names is None else global_names
