@@ -54,6 +54,8 @@ class Arm:
                                       model.j_max)  # fmt: skip
         n = model.nq
         self.qdd_max: Array = model.qd_max * (model.a_max / model.v_max)
+        # Joint jerk for TRAJECTORY JOINT MINJERK: the Cartesian rise time a_max / j_max.
+        self.qddd_max: Array = self.qdd_max * (model.j_max / model.a_max)
         self.speed = 0.5
         self.acc = 0.5
         self.interpolation = "cartesian"
@@ -125,7 +127,7 @@ class Arm:
         if self.interpolation == "joint":
             self._cart = None
             self._joint = JointLine(self.backend.q, result.q, self.timing, self.speed, self.acc,
-                                    self.model.qd_max, self.qdd_max)  # fmt: skip
+                                    self.model.qd_max, self.qdd_max, self.qddd_max)  # fmt: skip
             self.x_d[:] = goal
         else:
             self._joint = None

@@ -51,3 +51,17 @@ def test_python_keyword_as_a_name_is_a_load_diagnostic(source, name, col):
     assert diag.code == "E003"
     assert f"'{name}'" in diag.message
     assert diag.span.col == col
+
+
+def test_trajectory_joint_minjerk_moves():
+    """TRAJECTORY JOINT MINJERK used to fail every MOVE with "a jerk-limited (MINJERK)
+    law needs a finite jerk limit per axis": the arm gave the joint line no jerk limit.
+    It now moves, on the Cartesian rise time a_max / j_max, and reaches the frame."""
+    run = _run("FRAME 1 = [0.5 0 0.8 0.7071 0 0.7071 0]\nTRAJECTORY JOINT MINJERK\nMOVE 1\n")
+    assert run.execute() == "ok", run.error
+    tcp = run.arm.here()
+    assert abs(tcp[:3] - [0.5, 0.0, 0.8]).max() < 5e-4
+    # Slower than the joint trapezoid of the same move (the jerk limit costs time).
+    trapezoid = _run("FRAME 1 = [0.5 0 0.8 0.7071 0 0.7071 0]\nTRAJECTORY JOINT\nMOVE 1\n")
+    assert trapezoid.execute() == "ok"
+    assert run.backend.time > trapezoid.backend.time
