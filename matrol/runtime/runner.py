@@ -65,7 +65,10 @@ class Run:
     def execute(self) -> str:
         """Run to the end; return the status: "ok", "error" or "interrupted"."""
         log = _CsvLog(self, self.options.log_path, self.options.log_every)
-        self.scheduler.after_tick = log.row if log.enabled else None
+        # The log joins whatever hook the caller installed (a live view, a test probe).
+        self.scheduler.after_tick = _chain(
+            self.scheduler.after_tick, log.row if log.enabled else None
+        )
         max_time = self.options.max_time
         sched = self.scheduler
         start = time.perf_counter()
@@ -166,6 +169,18 @@ class Run:
             else:
                 report[key] = value
         return report
+
+
+def _chain(first, second):
+    """One after_tick hook calling both (either may be None)."""
+    if first is None or second is None:
+        return first or second
+
+    def both() -> None:
+        first()
+        second()
+
+    return both
 
 
 class _CsvLog:

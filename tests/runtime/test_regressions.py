@@ -65,3 +65,20 @@ def test_trajectory_joint_minjerk_moves():
     trapezoid = _run("FRAME 1 = [0.5 0 0.8 0.7071 0 0.7071 0]\nTRAJECTORY JOINT\nMOVE 1\n")
     assert trapezoid.execute() == "ok"
     assert run.backend.time > trapezoid.backend.time
+
+
+def test_execute_keeps_a_callers_after_tick_hook(tmp_path):
+    """Run.execute() used to overwrite scheduler.after_tick with the CSV logger (or
+    None), silently dropping a hook a caller had installed (a live view, a probe). The
+    hook is now called every tick, next to the log."""
+    run = Run(
+        parse("DELAY 0.05\n", "regress.mrl"),
+        KinematicBackend(_model()),
+        RunOptions(log_path=tmp_path / "log.csv"),
+    )
+    calls = []
+    run.scheduler.after_tick = lambda: calls.append(run.backend.time)
+    assert run.execute() == "ok"
+    assert len(calls) == run.ticks > 40
+    rows = (tmp_path / "log.csv").read_text().splitlines()
+    assert len(rows) == 1 + run.ticks  # the log still writes, header + one row a tick
