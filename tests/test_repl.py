@@ -1,0 +1,134 @@
+"""The REPL, typed into as a person would: through a pseudo-terminal (pexpect), and the
+engine (ReplSession) directly for what a screen check cannot pin down."""
+
+from __future__ import annotations
+
+import re
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from matrol.repl import ReplSession
+from matrol.robots import create_backend
+
+pexpect = pytest.importorskip("pexpect")
+
+PROMPT = "matrol>"
+TCP = re.compile(r"tcp = \[([-+0-9. ]+)\]")
+
+
+@pytest.fixture
+def repl(tmp_path):
+    child = pexpect.spawn(
+        sys.executable,
+        ["-m", "matrol", "repl", "--backend", "kinematic", "--history", str(tmp_path / "h")],
+        encoding="utf-8",
+        timeout=30,
+        dimensions=(40, 120),
+        env={"TERM": "xterm", "PATH": "/usr/bin:/bin", "HOME": str(tmp_path)},
+    )
+    child.expect(PROMPT)
+    yield child
+    child.close(force=True)
+
+
+def _state_tcp(child) -> np.ndarray:
+    child.sendline(":state")
+    child.expect(TCP)
+    values = np.array([float(v) for v in child.match.group(1).split()])
+    child.expect(PROMPT)
+    return values
+
+
+def test_a_session_typed_at_the_prompt(repl) -> None:
+    repl.sendline("FRAME 1 = [0.5 0 0.8 0.707 0 0.707 0]")
+    repl.expect(PROMPT)
+    repl.sendline("MOVE 1")
+    repl.expect(PROMPT)
+    np.testing.assert_allclose(_state_tcp(repl)[:3], [0.5, 0.0, 0.8], atol=5e-4)
+
+    # A multi-line block: the prompt continues until UNTIL closes it.
+    repl.sendline("x = 0")
+    repl.expect(PROMPT)
+    repl.sendline("REPEAT")
+    repl.sendline("x = x + 1")
+    repl.sendline("UNTIL x >= 5")
+    repl.expect(PROMPT)
+    repl.sendline("! print('x is', x * 10)")
+    repl.expect("x is 50")
+    repl.expect(PROMPT)
+
+    # An error is a diagnostic and the session goes on.
+    repl.sendline("y = nothere")
+    repl.expect(r"<repl \d+>:1:1: error\[R001\]: undefined variable 'nothere'")
+    repl.expect(PROMPT)
+    repl.sendline("MOVE [1 2")
+    repl.expect(r"error\[E001\]")
+    repl.expect(PROMPT)
+
+    # Ctrl-C during a long move brakes the robot short of its goal, at rest.
+    repl.sendline("FRAME 2 = [0.3 0.4 0.6 0.707 0 0.707 0]")
+    repl.expect(PROMPT)
+    repl.sendline("SPEED 0.05")
+    repl.expect(PROMPT)
+    repl.sendline("MOVE 2")
+    time.sleep(1.5)
+    repl.sendintr()
+    repl.expect("interrupted: the robot braked to a stop")
+    repl.expect(PROMPT)
+    first = _state_tcp(repl)
+    assert np.linalg.norm(first[:3] - [0.3, 0.4, 0.6]) > 0.05
+    assert np.linalg.norm(first[:3] - [0.5, 0.0, 0.8]) > 0.01
+    time.sleep(0.3)
+    np.testing.assert_allclose(_state_tcp(repl), first, atol=1e-6)  # it stays stopped
+
+    repl.sendline(":quit")
+    repl.expect(pexpect.EOF)
+
+
+def test_the_engine_shares_state_between_inputs() -> None:
+    out: list[str] = []
+    session = ReplSession(create_backend("kinematic"), realtime=False, out=out.append)
+    session.handle("GLOBAL g")
+    session.handle("g = [1 2 3]")
+    session.handle("FRAME home = HERE")
+    session.handle("! h = g * 2")
+    assert list(session.namespace["h"]) == [2, 4, 6]
+    assert "home" in session.frames
+    session.handle(":frames")
+    assert out[-1].startswith("FRAME home = [")
+    session.handle(":reset")
+    assert "h" not in session.namespace and not session.frames
+
+
+@pytest.mark.parametrize(
+    ("text", "more"),
+    [
+        ("REPEAT", True),
+        ("REPEAT\n x = 1\nUNTIL x", False),
+        ("IF a THEN", True),
+        ("IF a THEN b = 1", False),
+        ("FOR i = 1 TO 3\n x = i", True),
+        ("x = [1 2 ...", True),
+        ("! for i in range(3):", True),
+        ("! for i in range(3):\n!   print(i)\n", False),
+        ("! print(1)", False),
+        (":load x.mrl", False),
+    ],
+)
+def test_what_continues_a_block(text: str, more: bool) -> None:
+    assert ReplSession.needs_more(text) is more
+
+
+def test_load_makes_procedures_callable(tmp_path) -> None:
+    lib = tmp_path / "lib.mrl"
+    lib.write_text("LABEL twice\n! z = z * 2\nRETURN\n")
+    out: list[str] = []
+    session = ReplSession(create_backend("kinematic"), realtime=False, out=out.append)
+    session.handle(f":load {lib}")
+    assert out[-1] == f"loaded {lib}: twice"
+    session.handle("z = 21")
+    session.handle("GOSUB twice")
+    assert session.namespace["z"] == 42
