@@ -82,3 +82,20 @@ def test_execute_keeps_a_callers_after_tick_hook(tmp_path):
     assert len(calls) == run.ticks > 40
     rows = (tmp_path / "log.csv").read_text().splitlines()
     assert len(rows) == 1 + run.ticks  # the log still writes, header + one row a tick
+
+
+@pytest.mark.parametrize("closer", ["END IF", "end  if", "ENDIF"])
+def test_end_if_closes_a_block_if(closer):
+    """`END IF` (two words) never parsed: the LALR parser took END for the END statement
+    inside the block. It is now one token, so both spellings close an IF."""
+    source = f"a = 0\nIF a > 10 THEN\n  b = 1\nELSE\n  b = 2\n{closer}\nc = 3\n"
+    run = _run(source)
+    assert run.execute() == "ok"
+    assert (run.namespace["b"], run.namespace["c"]) == (2, 3)
+
+
+def test_end_inside_an_if_block_is_still_the_end_statement():
+    """The END statement keeps working inside a block, just before END IF."""
+    run = _run("a = 1\nIF a THEN\n  END\nEND IF\nb = 2\n")
+    assert run.execute() == "ok"
+    assert "b" not in run.namespace
