@@ -77,6 +77,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--seed", type=int, default=None, help="scene seed (recorded in the report)")
     run.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    run.add_argument(
+        "--trace", action="store_true", help="print each executed statement with its time"
+    )
     run.add_argument("--debug", action="store_true", help="show Python tracebacks")
 
     repl = sub.add_parser(
@@ -251,13 +254,12 @@ def cmd_run(args) -> int:
         seed=args.seed,
     )
     run = Run(program, backend, options)
+    view = _run_view(run, args)
     try:
+        view.start()
         status = run.execute()
-    except Exception:
-        if args.debug:
-            raise
-        raise
     finally:
+        view.stop()
         backend.close()
     if args.report:
         args.report.write_text(json.dumps(run.report(), indent=2))
@@ -272,6 +274,28 @@ def cmd_run(args) -> int:
     if status == "interrupted":
         return EXIT_INTERRUPTED
     return EXIT_OK if status == "ok" else EXIT_PROGRAM
+
+
+def _run_view(run, args):
+    """--trace, a live panel on a terminal, plain progress lines elsewhere, or nothing."""
+    from matrol import live
+
+    if args.trace:
+        run.interpreter.trace = live.Trace(run)
+        return _NoView()
+    if args.quiet:
+        return _NoView()
+    view = live.LiveView(run) if sys.stderr.isatty() else live.ProgressLines(run)
+    run.scheduler.after_tick = view.after_tick
+    return view
+
+
+class _NoView:
+    def start(self) -> None:
+        pass
+
+    def stop(self) -> None:
+        pass
 
 
 # --- repl ------------------------------------------------------------------------------

@@ -17,7 +17,7 @@ from __future__ import annotations
 import keyword
 import math
 import traceback
-from collections.abc import Generator
+from collections.abc import Callable, Generator
 from dataclasses import dataclass
 from types import CodeType
 
@@ -110,7 +110,7 @@ class _Compiler:
                 self.block(orelse)
                 for op in to_end:
                     op.a = len(self.ops)
-            case ast.For(var=var, start=start, stop=stop, step=step, body=body):
+            case ast.For(var=var, start=start, stop=stop, step=step, body=body, next_span=nxt):
                 slot = self._loops
                 self._loops += 1
                 init = self.emit(
@@ -118,7 +118,7 @@ class _Compiler:
                 )
                 top = len(self.ops)
                 self.block(body)
-                self.emit(Op("for_next", span, top, var, None, slot))
+                self.emit(Op("for_next", nxt or span, top, var, None, slot))
                 init.a = len(self.ops)
             case ast.Repeat(body=body, until=until):
                 top = len(self.ops)
@@ -223,6 +223,8 @@ class Interpreter:
         self.global_names: list[str] = [] if global_names is None else global_names
         self.line = 0
         """Source line of the statement running now (for logs and the live view)."""
+        self.trace: Callable[[Op], None] | None = None
+        """Called with each operation before it runs (--trace); set before the first tick."""
         self.finished = False
         self._loops: dict[int, list] = {}
         self._stack: list[int] = []
@@ -245,9 +247,12 @@ class Interpreter:
         arm = self.arm
         pc = 0
         budget = STATEMENT_BUDGET
+        trace = self.trace
         while pc < n:
             op = ops[pc]
             self.line = op.span.line
+            if trace is not None:
+                trace(op)
             try:
                 nxt = self._execute(op, pc)
             except ProgramError:
