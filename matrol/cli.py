@@ -29,6 +29,10 @@ REPL_EXAMPLES = """examples:
   matrol repl --sim
   matrol repl --backend kinematic --fast
 """
+PLOT_EXAMPLES = """examples:
+  matrol run prog.mrl --log run.csv && matrol plot run.csv -o run.png
+  matrol plot run.csv -o run.svg
+"""
 LINT_EXAMPLES = """examples:
   matrol lint programs/*.mrl
   matrol lint prog.mrl --format json
@@ -105,6 +109,18 @@ def build_parser() -> argparse.ArgumentParser:
         help="input history file (default ~/.matrol_history)",
     )
 
+    plot = sub.add_parser(
+        "plot",
+        help="draw a run log: joints against their limits, the TCP path, tracking error",
+        description="Plot a CSV log written by `matrol run --log` (PNG or SVG).",
+        epilog=PLOT_EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    plot.add_argument("log", type=Path, help="the CSV log of a run")
+    plot.add_argument(
+        "-o", "--output", type=Path, default=None, metavar="FILE", help="default: LOG.png"
+    )
+
     lint = sub.add_parser(
         "lint",
         help="check MatRoL programs without running them",
@@ -131,6 +147,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_run(args)
         if args.command == "repl":
             return cmd_repl(args)
+        if args.command == "plot":
+            return cmd_plot(args)
         return cmd_lint(args)
     except UsageError as exc:
         print(f"matrol {args.command}: error: {exc}", file=sys.stderr)
@@ -296,6 +314,21 @@ class _NoView:
 
     def stop(self) -> None:
         pass
+
+
+# --- plot ----------------------------------------------------------------------------
+
+
+def cmd_plot(args) -> int:
+    from matrol.plot import PlotError, plot_log, read_log
+
+    out = args.output or args.log.with_suffix(".png")
+    try:
+        plot_log(read_log(args.log), out)
+    except PlotError as exc:
+        raise UsageError(str(exc)) from None
+    print(f"wrote {out}", file=sys.stderr)
+    return EXIT_OK
 
 
 # --- repl ------------------------------------------------------------------------------

@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from matrol.motion.controller import TaskController
 from matrol.motion.pose import as_pose
 from matrol.motion.rotations import matrix_to_quat
+from matrol.motion.timing import TimingLaw, make_timing
 from matrol.motion.trajectory import Brake, CartesianLimits, CartesianLine, JointLine
 from matrol.robots.backend import Backend
 
@@ -32,6 +33,7 @@ SETTLE_ANGLE_RAD = math.radians(0.02)
 SETTLE_TIMEOUT_S = 0.5
 NULLMOVE_TOL_RAD = 1e-3
 NULLMOVE_TIMEOUT_S = 20.0
+"""How long a NULLMOVE may take beyond its ramp to converge (a posture may never)."""
 NULLMOVE_GAIN = 3.0
 """1/s: a NULLMOVE joint closes its error with this time constant (before speed limits)."""
 
@@ -75,6 +77,12 @@ class Arm:
         self._null_joint: int | None = None
         self._null_target: Array | None = None
         self._null_until = -1.0
+        self._null_law: TimingLaw | None = None  # a single joint's ramp to its target
+        self._null_from = 0.0
+        self._null_delta = 0.0
+        self.q_tick: Array = np.zeros(n)
+        """Joint positions at the start of the last tick (what x_d was sampled against)."""
+        self.qd_tick: Array = np.zeros(n)
 
         # Limit monitor (the report's "limits").
         self.joint_limit_violations = 0
@@ -148,11 +156,28 @@ class Arm:
             self.controller.reset_null()
             self._null_until = -1.0
             return
-        self.controller.set_null_target(joint, target, NULLMOVE_GAIN, exact=joint is not None)
+        q = self.backend.q
         self._null_joint = joint
         self._null_target = np.broadcast_to(np.asarray(target, float), (self.model.nq,)).copy()
+        if joint is None:
+            self.controller.set_null_target(None, target, NULLMOVE_GAIN)
+            self._null_law = None
+        else:
+            # The joint ramps to its target on the selected timing law, within its
+            # speed and acceleration limits scaled by SPEED and ACC.
+            self._null_from = float(q[joint])
+            self._null_delta = float(target) - self._null_from
+            self._null_law = make_timing(
+                self.timing,
+                abs(self._null_delta),
+                self.model.qd_max[joint] * self.speed,
+                self.qdd_max[joint] * self.acc,
+                self.qdd_max[joint] * self.acc * self.model.j_max / self.model.a_max,
+            )
+            self.controller.set_null_target(joint, self._null_from, NULLMOVE_GAIN, exact=True)
         self._t0 = self.backend.time
-        self._null_until = self._t0 + NULLMOVE_TIMEOUT_S
+        ramp = self._null_law.duration if self._null_law is not None else 0.0
+        self._null_until = self._t0 + ramp + NULLMOVE_TIMEOUT_S
 
     def hold_current_goal(self) -> None:
         """Hold the pose the arm is at (keeps x_d where the last motion put it)."""
@@ -168,6 +193,7 @@ class Arm:
             np.dot(self.model.jacobian, self.backend.qd, out=self.xd_d)
             self._joint = None
         self._null_until = -1.0
+        self._null_law = None
         self._settle_until = -1.0
         self._cart = Brake(self.x_d, self.xd_d, self.limits.a_max, self.limits.alpha_max)
         self._t0 = self.backend.time
@@ -188,6 +214,8 @@ class Arm:
         backend = self.backend
         q = backend.q
         now = backend.time
+        self.q_tick[:] = q
+        self.qd_tick[:] = backend.qd
         if self._joint is not None:
             t = now - self._t0
             self._joint.sample_joint(t, self.q_d, self.qd_d)
@@ -212,6 +240,8 @@ class Arm:
                 self._settle_until = -1.0
             if self._null_until >= 0.0 and (now >= self._null_until or self._null_reached(q, qd)):
                 self._null_until = -1.0
+            if self._null_law is not None:
+                self._ramp_null(now - self._t0)
         self._monitor(q, qd)
         self.qd_cmd[:] = qd
         backend.step(qd)
@@ -225,7 +255,18 @@ class Arm:
         dot = min(1.0, abs(qw * rw + qx * rx + qy * ry + qz * rz))
         return dp < SETTLE_POS_M and 2.0 * math.acos(dot) < SETTLE_ANGLE_RAD
 
+    def _ramp_null(self, t: float) -> None:
+        """Advance the NULLMOVE joint's target for the next tick."""
+        s, sd, _ = self._null_law.sample(t + self.backend.dt)
+        ctl, j = self.controller, self._null_joint
+        ctl.q_null[j] = self._null_from + s * self._null_delta
+        ctl.null_ff = sd * self._null_delta
+        if t >= self._null_law.duration:
+            self._null_law = None
+
     def _null_reached(self, q: Array, qd: Array) -> bool:
+        if self._null_law is not None:
+            return False
         if self._null_joint is not None:
             return abs(q[self._null_joint] - self._null_target[self._null_joint]) < NULLMOVE_TOL_RAD
         # A posture is followed as far as the self-motion allows: done when it stops.

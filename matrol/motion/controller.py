@@ -33,9 +33,10 @@ joint target at a time; a posture target is followed as far as that self-motion 
 With xi = c e_j on one joint, joint j moves at N_jj c, and N_jj (between 0 and 1) can be
 small: a plain gain then crawls. An exact single-joint target divides by it,
 
-    c = -k (q_j - q_null_j) / max(N_jj, n_min),   N_jj = 1 - w_j^-1 J_j^T A^-1 J_j,
+    c = (qd_ff - k (q_j - q_null_j)) / max(N_jj, n_min),   N_jj = 1 - w_j^-1 J_j^T A^-1 J_j,
 
-so the joint converges at the rate k asks for (until the speed limits cap it). The same
+so the joint follows q_null_j (moving at qd_ff, the NULLMOVE's own timing law) and
+converges at the rate k asks for (until the speed limits cap it). The same
 6x6 solve serves both: A [y, z] = [xdot, J_j], qdot = c e_j + W^-1 J^T (y - c z).
 
 Joint-space mode: qdot = qdot_d + Kq (q_d - q).
@@ -110,6 +111,8 @@ class TaskController:
         self.q_null: Array = np.zeros(n)
         self.n_min = float(n_min)
         self._exact_joint: int | None = None
+        self.null_ff = 0.0
+        """Feed-forward rate (rad/s) of an exact single-joint null target that moves."""
         self.reset_null()
 
         self.manipulability = 0.0
@@ -144,6 +147,7 @@ class TaskController:
         convergence rate (see the module docstring). Replaces the previous target."""
         k = self.kn1 if gain is None else float(gain)
         self._exact_joint = joint if exact else None
+        self.null_ff = 0.0
         self.kn[:] = 0.0
         if joint is None:
             self.q_null[:] = np.broadcast_to(np.asarray(target, dtype=float), self.q_null.shape)
@@ -225,7 +229,7 @@ class TaskController:
     def _exact_null_step(self, q: Array, j: int, yz: Array) -> Array:
         """Eq. 2 with xi = c e_j scaled by 1 / N_jj (module docstring)."""
         n_jj = 1.0 - float(self._jw[:, j] @ yz[:, 1])
-        c = self.kn[j] * (self.q_null[j] - q[j]) / max(n_jj, self.n_min)
+        c = (self.null_ff + self.kn[j] * (self.q_null[j] - q[j])) / max(n_jj, self.n_min)
         y = yz[:, 0]
         y -= c * yz[:, 1]
         np.dot(self._jw.T, y, out=self.qd)

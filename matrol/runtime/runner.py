@@ -210,11 +210,13 @@ class _CsvLog:
         self._count += 1
         if self._count % self._every:
             return
+        # The state at the start of the tick, when the desired pose was sampled for it.
         run = self._run
-        b = run.backend
-        values = np.concatenate((b.q, b.qd, run.arm.here(), run.arm.x_d, b.wrench))
+        b, arm = run.backend, run.arm
+        tcp = b.model.tcp_pose(arm.q_tick)
+        values = np.concatenate((arm.q_tick, arm.qd_tick, tcp, arm.x_d, b.wrench))
         self._writer.writerow(
-            [f"{b.time:.6f}", run.interpreter.line]
+            [f"{b.time - b.dt:.6f}", run.interpreter.line]
             + [f"{v:.9g}" for v in values.tolist()]
             + [f"{b.gripper:.3g}"]
         )

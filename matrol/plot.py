@@ -1,0 +1,91 @@
+"""`matrol plot RUN.csv` and `matrol run --plot`: a run's log as figures (matplotlib).
+
+One figure, four panels: joint positions against their limits, joint speeds against
+theirs (as fractions, so the seven joints share one axis), the TCP path seen from
+above and from the side (actual and desired), and the TCP tracking error against
+time. The log is the CSV `matrol run --log` writes (matrol.runtime.runner._CsvLog).
+PNG or SVG, from the output file's suffix. matplotlib is imported only here.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+FORMATS = (".png", ".svg")
+
+
+class PlotError(ValueError):
+    """A log that cannot be plotted (missing columns, no rows, wrong format)."""
+
+
+def read_log(path: Path) -> dict[str, np.ndarray]:
+    """The columns of a run log, as float arrays keyed by header name."""
+    try:
+        with open(path, newline="") as f:
+            rows = list(csv.reader(f))
+    except OSError as exc:
+        raise PlotError(f"cannot read {path}: {exc.strerror or exc}") from None
+    if len(rows) < 2:
+        raise PlotError(f"{path} has no logged ticks")
+    header, body = rows[0], rows[1:]
+    needed = {"t", "q1", "qd1", "tcp_x", "des_x"}
+    if not needed <= set(header):
+        raise PlotError(f"{path} is not a matrol run log (columns {sorted(needed)} missing)")
+    try:
+        data = np.array(body, dtype=float)
+    except ValueError:
+        raise PlotError(f"{path} has non-numeric values") from None
+    return {name: data[:, i] for i, name in enumerate(header)}
+
+
+def plot_log(log: dict[str, np.ndarray], out: Path, robot: str = "pa10") -> Path:
+    """Draw the four panels of a run log into `out` (.png or .svg)."""
+    if out.suffix.lower() not in FORMATS:
+        raise PlotError(f"plot format {out.suffix or '(none)'} not supported; use .png or .svg")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from matrol.robots.model import RobotModel
+
+    model = RobotModel.load(robot)
+    t = log["t"]
+    n = model.nq
+    fig, axes = plt.subplots(2, 2, figsize=(12, 8), constrained_layout=True)
+    ax_q, ax_qd, ax_path, ax_err = axes.ravel()
+
+    for i in range(n):
+        span = model.q_max[i] - model.q_min[i]
+        ax_q.plot(t, (log[f"q{i + 1}"] - model.q_min[i]) / span, label=model.joint_names[i])
+        ax_qd.plot(t, np.abs(log[f"qd{i + 1}"]) / model.qd_max[i], label=model.joint_names[i])
+    for ax, title in ((ax_q, "joint position within its range"), (ax_qd, "|joint speed| / limit")):
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.axhline(1.0, color="r", lw=1.0, ls="--", label="limit")
+        ax.set_title(title)
+        ax.set_xlabel("t [s]")
+        ax.set_ylim(-0.05, 1.1)
+        ax.legend(fontsize=7, ncol=4, loc="upper right")
+
+    ax_path.plot(log["tcp_x"], log["tcp_y"], label="TCP (x, y)")
+    ax_path.plot(log["des_x"], log["des_y"], ls="--", label="desired (x, y)")
+    ax_path.plot(log["tcp_x"], log["tcp_z"], label="TCP (x, z)")
+    ax_path.plot(log["des_x"], log["des_z"], ls="--", label="desired (x, z)")
+    ax_path.set_title("TCP path, from above (x, y) and from the side (x, z)")
+    ax_path.set_xlabel("x [m]")
+    ax_path.set_ylabel("y or z [m]")
+    ax_path.set_aspect("equal", adjustable="datalim")
+    ax_path.legend(fontsize=8)
+
+    err = np.sqrt(sum((log[f"tcp_{c}"] - log[f"des_{c}"]) ** 2 for c in "xyz"))
+    ax_err.plot(t, err * 1000.0)
+    ax_err.set_title("TCP tracking error |p - p_d|")
+    ax_err.set_xlabel("t [s]")
+    ax_err.set_ylabel("mm")
+
+    fig.savefig(out)
+    plt.close(fig)
+    return out
