@@ -25,9 +25,11 @@ from matrol.runtime.values import OPERATORS
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
-    view = a.view()
-    view.flags.writeable = False
-    return view
+    """A read-only snapshot: the backend updates its arrays in place every tick, so a
+    view would make `q0 = robot.q` change as the robot moves (MatRoL values are values)."""
+    copy = a.copy()
+    copy.flags.writeable = False
+    return copy
 
 
 class RobotView:

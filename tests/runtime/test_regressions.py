@@ -99,3 +99,21 @@ def test_end_inside_an_if_block_is_still_the_end_statement():
     run = _run("a = 1\nIF a THEN\n  END\nEND IF\nb = 2\n")
     assert run.execute() == "ok"
     assert "b" not in run.namespace
+
+
+def test_robot_q_is_a_snapshot_not_a_live_view():
+    """`q0 = robot.q` used to bind a read-only *view* of the backend's joint array, which
+    the backend updates in place: q0 followed the robot, so "where was I" comparisons
+    always said "nowhere". robot.q (qd, target, wrench) now return read-only copies."""
+    run = _run(
+        "FRAME 1 = [0.5 0 0.8 0.7071 0 0.7071 0]\n"
+        "q0 = robot.q\n"
+        "t0 = robot.target\n"
+        "MOVE 1\n"
+        "moved = norm(robot.q - q0)\n"
+    )
+    assert run.execute() == "ok"
+    assert run.namespace["moved"] > 0.1
+    assert list(run.namespace["q0"]) == list(run.backend.model.q_home)
+    assert abs(run.namespace["t0"][:3] - run.arm.x_d[:3]).max() > 0.05
+    assert not run.namespace["q0"].flags.writeable  # still not a way to command joints
