@@ -4,14 +4,23 @@
 error the parser can recover to: after an error the offending line is blanked and
 parsing starts again, up to a limit. Syntax errors are phrased in words ("expected
 an expression"), not in Lark's terminal names.
+
+The transformer runs inline, inside the LALR parser (one pass, no parse tree): Lark
+cannot hand an inline transformer the `meta` positions, so every span is taken from
+the tokens and nodes a rule reduces (the grammar names the brackets so that they are
+kept). That halves the time of building a tree with propagated positions and
+transforming it afterwards (benchmarks/bench_parse.py), and needs no recursion, so
+deeply nested input cannot overflow the Python stack; nesting deeper than
+MAX_NESTING is a syntax error, which keeps every later tree walk safe.
 """
 
 from __future__ import annotations
 
 import re
+import threading
 from functools import cache
 
-from lark import Lark, Token, Transformer, v_args
+from lark import Lark, Token, Transformer
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from matrol import resources
@@ -20,6 +29,11 @@ from matrol.language.diagnostics import Diagnostic, MatrolError, error
 from matrol.language.source import separate_matrix_elements
 
 MAX_SYNTAX_ERRORS = 20
+MAX_NESTING = 200
+"""Deepest block or expression nesting accepted (as deep as Python nests parentheses).
+
+Deeper trees would make the recursive walks of lint and the runtime overflow the stack;
+a 200-term sum `1+2+...` is 200 levels deep (left-nested), and still accepted."""
 
 KEYWORDS = frozenset(
     """GLOBAL FRAME MOVE APPRO APPROACH DEPART TDEPART SPEED ACC ACCELERATION FORCE NULLMOVE
@@ -29,14 +43,20 @@ KEYWORDS = frozenset(
 
 
 @cache
-def _lark() -> Lark:
-    return Lark(
+def _lark() -> tuple[Lark, _ToAst]:
+    transformer = _ToAst()
+    lark = Lark(
         resources.grammar_path().read_text(),
         parser="lalr",
         lexer="contextual",
-        propagate_positions=True,
+        transformer=transformer,
         maybe_placeholders=True,
     )
+    return lark, transformer
+
+
+# The one parser holds the one inline transformer, which holds the path being parsed.
+_PARSE_LOCK = threading.Lock()
 
 
 def parse(source: str, path: str = "<input>") -> ast.Program:
@@ -60,13 +80,18 @@ def parse(source: str, path: str = "<input>") -> ast.Program:
             text = blanked
             continue
         if not diagnostics:
+            diagnostics = _nesting_errors(body, path)
+        if not diagnostics:
             return ast.Program(path=path, source=source, body=body)
         break
     raise MatrolError(diagnostics, source)
 
 
 def _parse_text(text: str, path: str) -> list[ast.Stmt]:
-    return _ToAst(path).transform(_lark().parse(text))
+    lark, transformer = _lark()
+    with _PARSE_LOCK:
+        transformer.reset(path)
+        return lark.parse(text)
 
 
 def _blank_line(text: str, line: int) -> str:
@@ -79,7 +104,9 @@ def _blank_line(text: str, line: int) -> str:
 
 # ---- syntax errors in words ----------------------------------------------------------
 
-_EXPRESSION_START = {"NUMBER", "NAME", "STRING", "HERE", "LPAR", "LSQB", "ADD_OP", "TILDE", "NOT"}
+_EXPRESSION_START = {
+    "NUMBER", "NAME", "STRING", "HERE", "LPAR", "LSQB", "NUM_MATRIX", "ADD_OP", "TILDE", "NOT",
+}  # fmt: skip
 _OPERATOR = {"ADD_OP", "MUL_OP", "POW_OP", "CMP_OP", "ANDAND", "OROR", "AND", "OR", "TRANSPOSE"}
 _STATEMENT_START = {
     "GLOBAL", "FRAME", "MOVE", "APPRO", "APPROACH", "DEPART", "TDEPART", "SPEED", "ACC",
@@ -143,6 +170,8 @@ def _describe_token(token: Token) -> str:
         return "end of file"
     if token.type == "ESCAPE":
         return "`!` line"
+    if token.type == "NUM_MATRIX":  # one token for speed; to a person it is a '['
+        return "'['"
     if token.type in KEYWORDS:
         return f"keyword {token.value.upper()}"
     return f"'{token.value}'"
@@ -189,6 +218,8 @@ def _syntax_diagnostic(exc: UnexpectedInput, text: str, path: str) -> Diagnostic
     assert isinstance(exc, UnexpectedToken)
     token = exc.token
     end_col = getattr(token, "end_column", None) or col + max(1, len(str(token.value)))
+    if token.type == "NUM_MATRIX":
+        end_col = col + 1
     span = ast.Span(path, line, col, getattr(token, "end_line", None) or line, end_col)
     expected = set(exc.expected or ())
     at_statement = len(expected & _STATEMENT_START) >= 5
@@ -267,10 +298,6 @@ def _unclosed_block(text: str) -> tuple[int, int, str, str] | None:
 # ---- tree -> AST -----------------------------------------------------------------
 
 
-def _tok_span(path: str, tok: Token) -> ast.Span:
-    return ast.Span(path, tok.line, tok.column, tok.end_line, tok.end_column)
-
-
 def _is_keyword(item: object) -> bool:
     return isinstance(item, Token) and item.type in KEYWORDS
 
@@ -279,11 +306,17 @@ def _as_frame_target(expr: ast.Expr) -> ast.Expr:
     """Where a pose is expected a bare integer names a frame, also left of `+`/`-`."""
     if isinstance(expr, ast.Number) and expr.is_int:
         return ast.FrameRef(expr.span, int(expr.value))
-    if isinstance(expr, ast.Binary) and expr.op in "+-":
-        expr.left = _as_frame_target(expr.left)
+    node = expr
+    while isinstance(node, ast.Binary) and node.op in "+-":  # a loop: chains can be long
+        left = node.left
+        if isinstance(left, ast.Number) and left.is_int:
+            node.left = ast.FrameRef(left.span, int(left.value))
+        node = left
     return expr
 
 
+# An element of a NUM_MATRIX token (the sign directly before its digits), or a row break.
+_MATRIX_ELEMENT = re.compile(r"([-+]?)((?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?)|;")
 _PY_COMMENT = re.compile(r"""('''|\"\"\"|'|"|%)""")
 
 
@@ -310,277 +343,376 @@ def _strip_escape_comment(code: str) -> str:
     return code.rstrip()
 
 
-@v_args(meta=True)
 class _ToAst(Transformer):
-    def __init__(self, path: str):
-        super().__init__()
-        self.path = path
+    """Lark's inline transformer: each method gets a rule's (filtered) children."""
 
-    def _span(self, meta) -> ast.Span:
-        if getattr(meta, "empty", True):
+    def __init__(self) -> None:
+        super().__init__()
+        self.path = "<input>"
+        # id(expr) -> (expr, start, end) of the parentheses around it: an expression's
+        # own span excludes its parentheses, the span of anything containing it covers them.
+        self.parens: dict[int, tuple[ast.Expr, tuple[int, int], tuple[int, int]]] = {}
+
+    def reset(self, path: str) -> None:
+        self.path = path
+        self.parens = {}
+
+    def _span(self, children) -> ast.Span:
+        """From the first to the last positioned child (token, node, or list of them)."""
+        first, last = self._first(children), self._last(children)
+        if first is None or last is None:
             return ast.Span(self.path, 1, 1, 1, 1)
-        return ast.Span(self.path, meta.line, meta.column, meta.end_line, meta.end_column)
+        return ast.Span(self.path, first[0], first[1], last[0], last[1])
+
+    def _first(self, items) -> tuple[int, int] | None:
+        for item in items:
+            if isinstance(item, Token):
+                return item.line, item.column
+            if isinstance(item, (ast.Expr, ast.Stmt)):
+                paren = self.parens.get(id(item))
+                if paren is not None and paren[0] is item:
+                    return paren[1]
+                return item.span.line, item.span.col
+            if isinstance(item, (list, tuple)) and (pos := self._first(item)) is not None:
+                return pos
+        return None
+
+    def _last(self, items) -> tuple[int, int] | None:
+        for item in reversed(items):
+            if isinstance(item, Token):
+                return item.end_line, item.end_column
+            if isinstance(item, (ast.Expr, ast.Stmt)):
+                paren = self.parens.get(id(item))
+                if paren is not None and paren[0] is item:
+                    return paren[2]
+                return item.span.end_line, item.span.end_col
+            if isinstance(item, (list, tuple)) and (pos := self._last(item)) is not None:
+                return pos
+        return None
+
+    def _tok(self, tok: Token) -> ast.Span:
+        return ast.Span(self.path, tok.line, tok.column, tok.end_line, tok.end_column)
 
     def _args(self, children):
         return [c for c in children if not _is_keyword(c)]
 
     # -- program structure
 
-    def start(self, meta, children):
+    def start(self, children):
         return _merge_escapes(list(children))
 
-    def body(self, meta, children):
+    def body(self, children):
         return _merge_escapes(list(children))
 
     # -- simple statements
 
-    def global_stmt(self, meta, children):
-        return ast.Global(self._span(meta), [str(t) for t in self._args(children)])
+    def global_stmt(self, children):
+        return ast.Global(self._span(children), [str(t) for t in self._args(children)])
 
-    def frame_key(self, meta, children):
+    def frame_key(self, children):
         (tok,) = children
-        return int(tok) if tok.type == "INT" else str(tok)
+        return tok  # the token, for the statement's span; frame_stmt reads its value
 
-    def frame_stmt(self, meta, children):
+    def frame_stmt(self, children):
         key, value = self._args(children)
-        return ast.FrameDef(self._span(meta), key, _as_frame_target(value))
+        key_value = int(key) if key.type == "INT" else str(key)
+        return ast.FrameDef(self._span(children), key_value, _as_frame_target(value))
 
-    def assign_stmt(self, meta, children):
+    def assign_stmt(self, children):
         name, value = children
-        return ast.Assign(self._span(meta), str(name), value)
+        return ast.Assign(self._span(children), str(name), value)
 
-    def index_assign_stmt(self, meta, children):
+    def index_assign_stmt(self, children):
         name, indices, value = children
-        return ast.IndexAssign(self._span(meta), str(name), indices, value)
+        return ast.IndexAssign(self._span(children), str(name), indices, value)
 
-    def call_stmt(self, meta, children):
-        name, args = children
-        span = self._span(meta)
-        func = ast.Name(_tok_span(self.path, name), str(name))
-        return ast.CallStmt(span, ast.Call(span, func, args or []))
+    def call_stmt(self, children):
+        name, args, _ = children
+        span = self._span(children)
+        return ast.CallStmt(span, ast.Call(span, ast.Name(self._tok(name), str(name)), args or []))
 
-    def move_stmt(self, meta, children):
+    def move_stmt(self, children):
         (target,) = self._args(children)
-        return ast.Move(self._span(meta), _as_frame_target(target))
+        return ast.Move(self._span(children), _as_frame_target(target))
 
-    def appro_stmt(self, meta, children):
+    def appro_stmt(self, children):
         target, distance = self._args(children)
-        return ast.Appro(self._span(meta), _as_frame_target(target), distance)
+        return ast.Appro(self._span(children), _as_frame_target(target), distance)
 
-    def depart_stmt(self, meta, children):
-        return ast.Depart(self._span(meta), *self._args(children))
+    def depart_stmt(self, children):
+        return ast.Depart(self._span(children), *self._args(children))
 
-    def tdepart_stmt(self, meta, children):
-        return ast.TDepart(self._span(meta), *self._args(children))
+    def tdepart_stmt(self, children):
+        return ast.TDepart(self._span(children), *self._args(children))
 
-    def speed_stmt(self, meta, children):
-        return ast.Speed(self._span(meta), *self._args(children))
+    def speed_stmt(self, children):
+        return ast.Speed(self._span(children), *self._args(children))
 
-    def acc_stmt(self, meta, children):
-        return ast.Acc(self._span(meta), *self._args(children))
+    def acc_stmt(self, children):
+        return ast.Acc(self._span(children), *self._args(children))
 
-    def force_stmt(self, meta, children):
-        return ast.Force(self._span(meta), *self._args(children))
+    def force_stmt(self, children):
+        return ast.Force(self._span(children), *self._args(children))
 
-    def nullmove_stmt(self, meta, children):
+    def nullmove_stmt(self, children):
         first, second = self._args(children)
-        return ast.NullMove(self._span(meta), first, second)
+        return ast.NullMove(self._span(children), first, second)
 
-    def trajectory_stmt(self, meta, children):
+    def trajectory_stmt(self, children):
         toks = self._args(children)
         return ast.Trajectory(
-            self._span(meta),
-            [str(t).lower() for t in toks],
-            [_tok_span(self.path, t) for t in toks],
+            self._span(children), [str(t).lower() for t in toks], [self._tok(t) for t in toks]
         )
 
-    def grip_stmt(self, meta, children):
-        return ast.Grip(self._span(meta), *self._args(children))
+    def grip_stmt(self, children):
+        return ast.Grip(self._span(children), *self._args(children))
 
-    def delay_stmt(self, meta, children):
-        return ast.Delay(self._span(meta), *self._args(children))
+    def delay_stmt(self, children):
+        return ast.Delay(self._span(children), *self._args(children))
 
-    def stop_stmt(self, meta, children):
-        return ast.StopStmt(self._span(meta))
+    def stop_stmt(self, children):
+        return ast.StopStmt(self._span(children))
 
-    def end_stmt(self, meta, children):
-        return ast.EndStmt(self._span(meta))
+    def end_stmt(self, children):
+        return ast.EndStmt(self._span(children))
 
-    def label_stmt(self, meta, children):
+    def label_stmt(self, children):
         (name,) = self._args(children)
-        return ast.Label(self._span(meta), str(name))
+        return ast.Label(self._span(children), str(name))
 
-    def gosub_stmt(self, meta, children):
+    def gosub_stmt(self, children):
         (name,) = self._args(children)
-        return ast.Gosub(self._span(meta), str(name))
+        return ast.Gosub(self._span(children), str(name))
 
-    def return_stmt(self, meta, children):
-        return ast.Return(self._span(meta))
+    def return_stmt(self, children):
+        return ast.Return(self._span(children))
 
-    def goto_stmt(self, meta, children):
+    def goto_stmt(self, children):
         (name,) = self._args(children)
-        return ast.Goto(self._span(meta), str(name))
+        return ast.Goto(self._span(children), str(name))
 
-    def include_stmt(self, meta, children):
+    def include_stmt(self, children):
         (tok,) = self._args(children)
-        return ast.Include(self._span(meta), _string_value(str(tok)))
+        return ast.Include(self._span(children), _string_value(str(tok)))
 
-    def escape_stmt(self, meta, children):
+    def escape_stmt(self, children):
         (tok,) = children
         raw = str(tok)[1:]
         code = _strip_escape_comment(raw)
         lead = len(code) - len(code.lstrip())
         line = ast.EscapeLine(code.lstrip(), tok.line, tok.column + 1 + lead)
-        return ast.Escape(self._span(meta), [line])
+        return ast.Escape(self._tok(tok), [line])
 
     # -- blocks
 
-    def if_line(self, meta, children):
-        cond, then, orelse = self._args(children)
-        return ast.If(self._span(meta), [(cond, [then])], [orelse] if orelse else [], True)
+    def if_line(self, children):
+        # Inline, Lark puts one placeholder per symbol of a missing [ELSE stmt].
+        cond, then, orelse = self._args(children)[:3]
+        return ast.If(self._span(children), [(cond, [then])], [orelse] if orelse else [], True)
 
-    def if_block(self, meta, children):
-        args = self._args(children)
-        cond, body, *rest = args
+    def if_block(self, children):
+        cond, body, *rest = self._args(children)
         branches = [(cond, body)]
         orelse: list[ast.Stmt] = []
         for part in rest:
-            if part is None:
-                continue
             if isinstance(part, tuple) and part[0] == "elseif":
                 branches.append((part[1], part[2]))
             elif isinstance(part, tuple) and part[0] == "else":
                 orelse = part[1]
-        return ast.If(self._span(meta), branches, orelse)
+        return ast.If(self._span(children), branches, orelse)
 
-    def elseif_part(self, meta, children):
+    def elseif_part(self, children):
         cond, body = self._args(children)
         return ("elseif", cond, body)
 
-    def else_part(self, meta, children):
+    def else_part(self, children):
         (body,) = self._args(children)
         return ("else", body)
 
-    def endif(self, meta, children):
-        return None
+    def endif(self, children):
+        return children[-1]  # ENDIF or the IF of END IF: where the block's span ends
 
-    def for_to(self, meta, children):
-        # [STEP expr] leaves two placeholders when absent: the STEP token and the expr.
-        start, stop, *rest = self._args(children)
-        return (start, stop, rest[-1])
+    def for_to(self, children):
+        start, stop, step = self._args(children)[:3]  # [STEP expr]: one or two placeholders
+        return (start, stop, step)
 
-    def for_in(self, meta, children):
+    def for_in(self, children):
         (values,) = children
         return (values, None, None)
 
-    def for_block(self, meta, children):
+    def for_block(self, children):
         var, (start, stop, step), body, next_var = self._args(children)
         return ast.For(
-            self._span(meta),
+            self._span(children),
             str(var),
             start,
             stop,
             step,
             body,
             str(next_var) if next_var is not None else None,
-            _tok_span(self.path, next_var) if next_var is not None else None,
+            self._tok(next_var) if next_var is not None else None,
         )
 
-    def repeat_block(self, meta, children):
+    def repeat_block(self, children):
         body, cond = self._args(children)
-        return ast.Repeat(self._span(meta), body, cond)
+        return ast.Repeat(self._span(children), body, cond)
 
     # -- expressions
 
-    def _fold(self, meta, children, op_map=None):
+    def _fold(self, children, op_map=None):
         result = children[0]
         for i in range(1, len(children), 2):
             op_tok, right = children[i], children[i + 1]
             op = str(op_tok).lower()
             op = op_map.get(op, op) if op_map else op
-            span = ast.Span(
-                self.path,
-                result.span.line,
-                result.span.col,
-                right.span.end_line,
-                right.span.end_col,
-            )
+            span = self._span((result, right))
             if op in ("and", "or"):
                 result = ast.Logical(span, op, result, right)
             else:
                 result = ast.Binary(span, op, result, right)
         return result
 
-    def or_expr(self, meta, children):
-        return self._fold(meta, children, {"||": "or"})
+    def or_expr(self, children):
+        return self._fold(children, {"||": "or"})
 
-    def and_expr(self, meta, children):
-        return self._fold(meta, children, {"&&": "and"})
+    def and_expr(self, children):
+        return self._fold(children, {"&&": "and"})
 
-    def comparison(self, meta, children):
-        return self._fold(meta, children, {"!=": "~="})
+    def comparison(self, children):
+        return self._fold(children, {"!=": "~="})
 
-    def sum(self, meta, children):
-        return self._fold(meta, children)
+    def sum(self, children):
+        return self._fold(children)
 
-    def product(self, meta, children):
-        return self._fold(meta, children)
+    def product(self, children):
+        return self._fold(children)
 
-    def power(self, meta, children):
-        return self._fold(meta, children)
+    def power(self, children):
+        return self._fold(children)
 
-    def not_op(self, meta, children):
+    def not_op(self, children):
         _, operand = children
-        return ast.Unary(self._span(meta), "not", operand)
+        return ast.Unary(self._span(children), "not", operand)
 
-    def sign(self, meta, children):
+    def sign(self, children):
         op, operand = children
-        return ast.Unary(self._span(meta), str(op), operand)
+        return ast.Unary(self._span(children), str(op), operand)
 
-    def range2(self, meta, children):
+    def range2(self, children):
         start, stop = children
-        return ast.Range(self._span(meta), start, None, stop)
+        return ast.Range(self._span(children), start, None, stop)
 
-    def range3(self, meta, children):
+    def range3(self, children):
         start, step, stop = children
-        return ast.Range(self._span(meta), start, step, stop)
+        return ast.Range(self._span(children), start, step, stop)
 
-    def transpose(self, meta, children):
-        return ast.Transpose(self._span(meta), children[0])
+    def transpose(self, children):
+        return ast.Transpose(self._span(children), children[0])
 
-    def call(self, meta, children):
-        func, args = children
-        return ast.Call(self._span(meta), func, args or [])
+    def call(self, children):
+        func, args, _ = children
+        return ast.Call(self._span(children), func, args or [])
 
-    def attribute(self, meta, children):
+    def attribute(self, children):
         obj, name = children
-        return ast.Attribute(self._span(meta), obj, str(name))
+        return ast.Attribute(self._span(children), obj, str(name))
 
-    def number(self, meta, children):
+    def number(self, children):
         (tok,) = children
         text = str(tok)
-        return ast.Number(self._span(meta), float(text), text.isdigit())
+        return ast.Number(self._tok(tok), float(text), text.isdigit())
 
-    def string(self, meta, children):
+    def string(self, children):
         (tok,) = children
-        return ast.String(self._span(meta), _string_value(str(tok)))
+        return ast.String(self._tok(tok), _string_value(str(tok)))
 
-    def name(self, meta, children):
+    def name(self, children):
         (tok,) = children
-        return ast.Name(self._span(meta), str(tok))
+        return ast.Name(self._tok(tok), str(tok))
 
-    def here(self, meta, children):
-        return ast.Here(self._span(meta))
+    def here(self, children):
+        (tok,) = children
+        return ast.Here(self._tok(tok))
 
-    def matrix(self, meta, children):
-        rows = [r for r in children if r is not None]
-        return ast.Matrix(self._span(meta), rows)
+    def paren(self, children):
+        lpar, expr, rpar = children
+        self.parens[id(expr)] = (expr, (lpar.line, lpar.column), (rpar.end_line, rpar.end_column))
+        return expr
 
-    def row(self, meta, children):
+    def matrix(self, children):
+        rows = [r for r in children[1:-1] if r is not None]
+        return ast.Matrix(self._span(children), rows)
+
+    def number_matrix(self, children):
+        (tok,) = children
+        rows: list[list[ast.Expr]] = [[]]
+        line, col0 = tok.line, tok.column
+        for m in _MATRIX_ELEMENT.finditer(str(tok)):
+            sign, text = m.group(1), m.group(2)
+            if text is None:  # ';'
+                rows.append([])
+                continue
+            start = col0 + m.start(2)
+            number = ast.Number(
+                ast.Span(self.path, line, start, line, start + len(text)),
+                float(text),
+                text.isdigit(),
+            )
+            if sign:
+                span = ast.Span(self.path, line, start - 1, line, start + len(text))
+                number = ast.Unary(span, sign, number)
+            rows[-1].append(number)
+        return ast.Matrix(self._tok(tok), rows)
+
+    def row(self, children):
         return list(children)
 
-    def args(self, meta, children):
+    def args(self, children):
         return list(children)
+
+
+def _nesting_errors(body: list[ast.Stmt], path: str) -> list[Diagnostic]:
+    """E001 for blocks or expressions nested deeper than MAX_NESTING (walked iteratively)."""
+    found: list[Diagnostic] = []
+    stack = [(stmt, 1) for stmt in body]
+    while stack and not found:
+        stmt, depth = stack.pop()
+        if depth > MAX_NESTING:
+            found.append(_too_deep("blocks", stmt.span))
+            break
+        for child in _sub_statements(stmt):
+            stack.append((child, depth + 1))
+        s = stmt.span
+        # Each level of an expression takes at least one character: a short
+        # one-line statement cannot be too deep, so most are never walked.
+        if s.end_line == s.line and s.end_col - s.col <= MAX_NESTING:
+            continue
+        exprs = [(e, 1) for e in ast.child_expressions(stmt)]
+        while exprs:
+            expr, level = exprs.pop()
+            if level > MAX_NESTING:
+                found.append(_too_deep("an expression", stmt.span))
+                break
+            exprs.extend((e, level + 1) for e in ast.child_expressions(expr))
+    return found
+
+
+def _sub_statements(stmt: ast.Stmt) -> list[ast.Stmt]:
+    if isinstance(stmt, ast.If):
+        return [s for _, branch in stmt.branches for s in branch] + stmt.orelse
+    if isinstance(stmt, (ast.For, ast.Repeat)):
+        return stmt.body
+    return []
+
+
+def _too_deep(what: str, span: ast.Span) -> Diagnostic:
+    return error(
+        "E001",
+        f"{what} nested more than {MAX_NESTING} levels deep",
+        span,
+        "too deeply nested",
+        "split it up (intermediate variables, subroutines)",
+    )
 
 
 def _string_value(text: str) -> str:
