@@ -13,7 +13,9 @@ OPERATORS, which live in every program namespace.
 
 from __future__ import annotations
 
+import math
 import numbers
+import operator
 
 import numpy as np
 
@@ -94,6 +96,10 @@ def _arith(a: object, b: object, ufunc) -> object:
     if isinstance(a, numbers.Number) and isinstance(b, numbers.Number):
         if ufunc is np.true_divide and b == 0:
             return float("inf") if a > 0 else float("-inf") if a < 0 else float("nan")
+        if isinstance(a, numbers.Integral) and isinstance(b, numbers.Integral):
+            result = _int_arith(int(a), int(b), ufunc)
+            if result is not None:
+                return result
         with np.errstate(all="ignore"):
             result = ufunc(a, b)
         return result.item() if isinstance(result, np.generic) else result
@@ -102,6 +108,30 @@ def _arith(a: object, b: object, ufunc) -> object:
             return ufunc(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
     except (ValueError, TypeError) as exc:
         raise MatrolTypeError(f"sizes do not match: {_shape(a)} and {_shape(b)}") from exc
+
+
+_EXACT_INT = 2**53
+"""Largest integer Matlab's doubles hold exactly: integers stay ints up to here."""
+_INT_OPS = {np.add: operator.add, np.subtract: operator.sub, np.multiply: operator.mul}
+
+
+def _int_arith(a: int, b: int, ufunc) -> int | float | None:
+    """Integer `+ - * ^` as Matlab's doubles give them: exact while |result| <= 2^53,
+    a float beyond (numpy's int64 would silently wrap: 10^20 was 7766279631452241920),
+    and a float for a negative power (2^-1 is 0.5; numpy refuses). None: not handled."""
+    op = _INT_OPS.get(ufunc)
+    if op is not None:
+        r = op(a, b)
+        return r if -_EXACT_INT <= r <= _EXACT_INT else float(r)
+    if ufunc is not np.power:
+        return None
+    try:
+        f = float(a) ** b
+    except ZeroDivisionError:  # 0^-n
+        return math.inf
+    except OverflowError:
+        return -math.inf if a < 0 and b % 2 else math.inf
+    return a**b if b >= 0 and abs(f) <= _EXACT_INT else f
 
 
 def _shape(x: object) -> str:

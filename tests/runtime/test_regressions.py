@@ -117,3 +117,27 @@ def test_robot_q_is_a_snapshot_not_a_live_view():
     assert list(run.namespace["q0"]) == list(run.backend.model.q_home)
     assert abs(run.namespace["t0"][:3] - run.arm.x_d[:3]).max() > 0.05
     assert not run.namespace["q0"].flags.writeable  # still not a way to command joints
+
+
+@pytest.mark.parametrize(
+    ("expr", "expected"),
+    [
+        ("3000000000 * 4000000000", 1.2e19),  # was -6446744073709551616 (int64 wrap)
+        ("10^20", 1e20),  # was 7766279631452241920
+        ("2^-1", 0.5),  # was "Integers to negative integer powers are not allowed."
+        ("2 .^ -2", 0.25),
+        ("0^-1", float("inf")),
+        ("2^53 + 1", 2.0**53),  # past 2^53 an integer is a double, as in Matlab
+        ("2^10", 1024),
+        ("7 - 9", -2),
+    ],
+)
+def test_integer_arithmetic_is_matlab_double_arithmetic(expr, expected):
+    """Integer scalars went through numpy int64: products and powers past 2^63 wrapped
+    around silently and a negative power was an error. They now behave like Matlab's
+    doubles (and stay Python ints while exact, so `v(2^1)` still indexes)."""
+    run = _run(f"x = {expr}\n")
+    assert run.execute() == "ok", run.error
+    x = run.namespace["x"]
+    assert x == expected
+    assert isinstance(x, int) == isinstance(expected, int)
