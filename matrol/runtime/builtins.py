@@ -109,16 +109,22 @@ def _min(a, b=None):
     return np.min(a) if b is None else np.minimum(a, b)
 
 
+def _chars(x):
+    """A string as Matlab sees it, a row of characters (numpy: a 0-d str scalar)."""
+    return list(x) if isinstance(x, str) else x
+
+
 def _numel(x) -> int:
-    return int(np.size(x))
+    return int(np.size(_chars(x)))
 
 
 def _length(x) -> int:
+    x = _chars(x)
     return int(max(np.shape(x), default=1 if np.ndim(x) == 0 else 0))
 
 
 def _size(x) -> np.ndarray:
-    shape = np.shape(x)
+    shape = np.shape(_chars(x))
     return np.array(shape if len(shape) >= 2 else (1, shape[0]) if shape else (1, 1))
 
 

@@ -213,7 +213,8 @@ def _index(i: object, size: int) -> object:
 
 
 def index(value: object, args: tuple) -> object:
-    if isinstance(value, str):
+    was_string = isinstance(value, str)
+    if was_string:
         value = np.array(list(value))
     if not isinstance(value, (np.ndarray, list, tuple)):
         if len(args) == 1 and _index(args[0], 1) == 0:
@@ -227,6 +228,8 @@ def index(value: object, args: tuple) -> object:
         result = arr[_index(args[0], arr.shape[0]), _index(args[1], arr.shape[1])]
     else:
         raise MatrolTypeError(f"{len(args)} indices for a {arr.ndim}-D value")
+    if was_string and isinstance(result, np.ndarray):
+        return "".join(result.tolist())  # s(2:3) is a string, as in Matlab
     return result.item() if isinstance(result, np.generic) else result
 
 

@@ -141,3 +141,13 @@ def test_integer_arithmetic_is_matlab_double_arithmetic(expr, expected):
     x = run.namespace["x"]
     assert x == expected
     assert isinstance(x, int) == isinstance(expected, int)
+
+
+def test_strings_are_rows_of_characters():
+    """length('abc'), numel('abc') and size('abc') said 1 and [1 1] (numpy sees a str as
+    one scalar) and s(1:2) gave an array of characters; a string is now a 1xN row of
+    characters as in Matlab, and a range of it is a string."""
+    run = _run("s = 'abcd'\nn = length(s)\nm = numel(s)\nz = size(s)\nt = s(2:3)\nc = s(4)\n")
+    assert run.execute() == "ok", run.error
+    ns = run.namespace
+    assert (ns["n"], ns["m"], list(ns["z"]), ns["t"], ns["c"]) == (4, 4, [1, 4], "bc", "d")
