@@ -109,6 +109,19 @@ def _min(a, b=None):
     return np.min(a) if b is None else np.minimum(a, b)
 
 
+def _filled(value: float):
+    """Matlab's zeros/ones: (n) a vector of n (matrol's reading), (m, n) or ([m n]) an
+    m-by-n matrix, a vector when m or n is 1 (MatRoL does not tell rows from columns)."""
+
+    def make(*dims) -> np.ndarray:
+        shape = [int(d) for d in np.ravel(np.asarray(dims, dtype=float))]
+        if len(shape) == 2 and 1 in shape:
+            shape = [shape[0] * shape[1]]
+        return np.full(shape, value)
+
+    return make
+
+
 def _chars(x):
     """A string as Matlab sees it, a row of characters (numpy: a 0-d str scalar)."""
     return list(x) if isinstance(x, str) else x
@@ -155,8 +168,8 @@ BUILTINS: dict[str, object] = {
     "norm": np.linalg.norm,
     "cross": np.cross,
     "dot": np.dot,
-    "zeros": np.zeros,
-    "ones": np.ones,
+    "zeros": _filled(0.0),
+    "ones": _filled(1.0),
     "eye": np.eye,
     "numel": _numel,
     "length": _length,

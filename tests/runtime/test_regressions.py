@@ -151,3 +151,17 @@ def test_strings_are_rows_of_characters():
     assert run.execute() == "ok", run.error
     ns = run.namespace
     assert (ns["n"], ns["m"], list(ns["z"]), ns["t"], ns["c"]) == (4, 4, [1, 4], "bc", "d")
+
+
+def test_zeros_and_ones_take_matlab_dimensions():
+    """zeros(2, 3) and ones(2, 3) failed with "Cannot interpret '3' as a data type"
+    (numpy's second argument is a dtype) and zeros([2 3]) with a float shape. Both
+    Matlab forms now give a 2x3 matrix; one dimension of 1 gives a vector, and
+    zeros(n) stays a vector of n as documented."""
+    run = _run("a = zeros(2, 3)\nb = ones([2 3])\nc = ones(1, 4)\nd = zeros(3)\n")
+    assert run.execute() == "ok", run.error
+    ns = run.namespace
+    assert ns["a"].shape == ns["b"].shape == (2, 3)
+    assert (ns["a"] == 0).all() and (ns["b"] == 1).all()
+    assert list(ns["c"]) == [1, 1, 1, 1]
+    assert ns["d"].shape == (3,)
