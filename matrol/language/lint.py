@@ -13,8 +13,9 @@ MatRoL. The checks and their codes (diagnostics.CODES):
 - constants (a small folder over literals): SPEED/ACC outside (0, 1] (E106), a 7-vector
   whose quaternion is off unit length by more than 1% (W203), a constant pose that is
   not a pose (E110), a constant pose the robot cannot reach (E108, inverse kinematics);
-- `!` blocks that are not valid Python (E107), unknown TRAJECTORY modes (E109),
-  GLOBALs never used (W204).
+- `!` blocks that are not valid Python (E107), names Python reserves (E003: `in`,
+  `lambda`; expressions compile to Python), unknown TRAJECTORY modes (E109), GLOBALs
+  never used (W204).
 
 Control flow. Each statement is a node, plus one node per REPEAT for its UNTIL test.
 Edges: to the next statement (fall), GOTO to its label (jump), GOSUB both to the next
@@ -22,7 +23,7 @@ statement (it comes back) and to its label (call), FOR and UNTIL back to the loo
 start; RETURN, STOP and END have none. The main program is what the first statement
 reaches without following calls; a subroutine is what a GOSUB target reaches. Code
 reached from neither the entry nor any label that a GOSUB or GOTO names is
-unreachable; a final END (the BASIC end-of-listing mark) is exempt.
+unreachable; an END is exempt (the BASIC end-of-listing mark).
 
 Frames (E104) are checked along that flow: a use is an error when no path from the
 entry (following calls, and from every RETURN back to every GOSUB) passes a FRAME
@@ -35,6 +36,7 @@ from __future__ import annotations
 
 import ast as pyast
 import difflib
+import keyword
 import math
 import re
 from collections import deque
@@ -45,7 +47,7 @@ import numpy as np
 from matrol.language import ast
 from matrol.language.diagnostics import Diagnostic, MatrolError, error, warning
 from matrol.language.parser import parse
-from matrol.motion.pose import as_pose, offset_base, quat_norm_error
+from matrol.motion.pose import as_pose, offset_base, offset_tool, quat_norm_error
 
 TRAJECTORY_MODES = ("cartesian", "joint", "trapezoid", "quintic", "minjerk")
 QUAT_TOLERANCE = 0.01
@@ -74,14 +76,14 @@ def lint_source(
 def lint(program: ast.Program, *, check_reach: bool = True) -> list[Diagnostic]:
     """Every diagnostic for `program`, sorted by (line, col)."""
     diags: list[Diagnostic] = []
-    lines = program.source.splitlines()
+    lines = program.source.split("\n")  # as the lexer counts lines (not \f, \v)
     flow = _Flow(program.body)
     facts = _Facts(flow)
     _check_labels(flow, diags)
-    _check_flow(flow, program.body, diags)
+    _check_flow(flow, diags)
     _check_frames(flow, facts, diags)
     _check_constants(flow, diags, check_reach)
-    _check_statements(flow, facts, lines, diags)
+    _check_statements(flow, facts, (program.path, lines), diags)
     return _sorted(diags)
 
 
@@ -171,11 +173,13 @@ class _Flow:
 
 
 class _Facts:
-    """One pass over every expression: names used and frame references per node."""
+    """One pass over every expression: names used, frame references per node, and names
+    Python reserves (expressions compile to Python, so `lambda` or `in` cannot be one)."""
 
     def __init__(self, flow: _Flow) -> None:
         self.names: set[str] = set()
         self.frame_uses: dict[int, list[ast.FrameRef]] = {}
+        self.reserved: list[ast.Name | ast.Attribute] = []
         for i, stmt in enumerate(flow.stmts[: flow.n_stmts]):
             if isinstance(stmt, (ast.Assign, ast.IndexAssign)):
                 self.names.add(stmt.target)
@@ -194,10 +198,18 @@ class _Facts:
             expr = stack.pop()
             if isinstance(expr, ast.Name):
                 self.names.add(expr.id)
+                if expr.id in _PY_RESERVED:
+                    self.reserved.append(expr)
             elif isinstance(expr, ast.FrameRef):
                 self.frame_uses.setdefault(node, []).append(expr)
             else:
+                if isinstance(expr, ast.Attribute) and expr.name in _PY_RESERVED:
+                    self.reserved.append(expr)
                 stack.extend(ast.child_expressions(expr))
+
+
+# True, False and None compile (to Python's constants); the other keywords do not.
+_PY_RESERVED = frozenset(keyword.kwlist) - {"True", "False", "None"}
 
 
 # ---- labels and control flow ------------------------------------------------------------
@@ -241,7 +253,7 @@ def _check_labels(flow: _Flow, diags: list[Diagnostic]) -> None:
 _TERMINATORS = {ast.StopStmt: "STOP", ast.EndStmt: "END", ast.Goto: "GOTO", ast.Return: "RETURN"}
 
 
-def _check_flow(flow: _Flow, body: list[ast.Stmt], diags: list[Diagnostic]) -> None:
+def _check_flow(flow: _Flow, diags: list[Diagnostic]) -> None:
     main = flow.reach([flow.entry], follow_calls=False)
     subs = flow.reach(flow.referenced_labels((ast.Gosub,)), follow_calls=True)
     anywhere = flow.reach(
@@ -277,7 +289,7 @@ def _check_flow(flow: _Flow, body: list[ast.Stmt], diags: list[Diagnostic]) -> N
                         f"end '{sub}' with RETURN (or GOTO, STOP, END) before this label",
                     )
                 )
-    _check_unreachable(flow, body, anywhere, diags)
+    _check_unreachable(flow, anywhere, diags)
 
 
 def _root(parent: dict[int, tuple[int, str] | None], n: int) -> int:
@@ -308,17 +320,16 @@ def _how_main_reaches(flow: _Flow, main: dict[int, tuple[int, str] | None], n: i
     )
 
 
-def _check_unreachable(
-    flow: _Flow, body: list[ast.Stmt], reached: dict, diags: list[Diagnostic]
-) -> None:
-    final_end = body[-1] if body and isinstance(body[-1], ast.EndStmt) else None
+def _check_unreachable(flow: _Flow, reached: dict, diags: list[Diagnostic]) -> None:
     in_dead_run = False
     for i in range(flow.n_stmts):
         stmt = flow.stmts[i]
-        if i in reached or stmt is final_end:
+        if i in reached:
             in_dead_run = False
             continue
-        if in_dead_run:
+        # An END nobody reaches marks the end of a listing (the loader also puts one
+        # before INCLUDEd code): harmless, and it neither starts nor ends a dead run.
+        if in_dead_run or isinstance(stmt, ast.EndStmt):
             continue
         in_dead_run = True
         prev = flow.stmts[i - 1] if i else None
@@ -381,27 +392,56 @@ def _check_frames(flow: _Flow, facts: _Facts, diags: list[Diagnostic]) -> None:
 
 
 def _may_define(flow: _Flow, gen: list[int]) -> dict[int, int]:
-    """For each node reachable from the entry: the frames some path there has defined."""
-    returns = [(p, _JUMP) for p in flow.return_points]
-    defined: dict[int, int] = {}
+    """For each node reachable from the entry: the frames some path there has defined.
+
+    Every RETURN goes to one hub node that goes back to every GOSUB (an over-approximation
+    of which caller returns where; sound for errors and linear in size). Round-robin
+    passes in reverse postorder, so loops and returns settle in a few passes.
+    """
     if flow.entry < 0:
-        return defined
-    defined[flow.entry] = 0
-    work = [flow.entry]
-    while work:
-        n = work.pop()
-        out = defined[n] | gen[n]
-        edges = flow.succ[n]
+        return {}
+    hub = len(flow.succ)
+    hub_edges = [p for p in flow.return_points if p >= 0]
+
+    def successors(n: int) -> list[int]:
+        if n == hub:
+            return hub_edges
         if n < flow.n_stmts and isinstance(flow.stmts[n], ast.Return):
-            edges = returns  # over-approximated: back to every GOSUB
-        for t, _ in edges:
-            if t < 0:
-                continue
-            old = defined.get(t)
-            if old is None or out & ~old:
-                defined[t] = out if old is None else old | out
-                work.append(t)
+            return [hub]
+        return [t for t, _ in flow.succ[n] if t >= 0]
+
+    order = _reverse_postorder(flow.entry, successors)
+    succ = {n: successors(n) for n in order}
+    defined = dict.fromkeys(order, 0)
+    changed = True
+    while changed:
+        changed = False
+        for n in order:
+            out = defined[n] | (gen[n] if n < hub else 0)
+            for t in succ[n]:
+                if out & ~defined[t]:
+                    defined[t] |= out
+                    changed = True
     return defined
+
+
+def _reverse_postorder(entry: int, successors) -> list[int]:
+    """Nodes reachable from `entry`, each before its successors except along back edges."""
+    post: list[int] = []
+    seen = {entry}
+    stack = [(entry, iter(successors(entry)))]
+    while stack:
+        n, it = stack[-1]
+        for t in it:
+            if t not in seen:
+                seen.add(t)
+                stack.append((t, iter(successors(t))))
+                break
+        else:
+            stack.pop()
+            post.append(n)
+    post.reverse()
+    return post
 
 
 # ---- constants -------------------------------------------------------------------------
@@ -439,12 +479,13 @@ class _Folder:
     def _matrix(self, expr: ast.Matrix, depth: int) -> np.ndarray | None:
         rows = []
         for row in expr.rows:
-            parts = []
-            for element in row:
-                v = self.fold(element, depth)
-                if v is None:
-                    return None
-                parts.append(np.atleast_2d(np.asarray(v, dtype=float)))
+            values = [self.fold(element, depth) for element in row]
+            if any(v is None for v in values):
+                return None
+            if all(isinstance(v, float) for v in values):  # the common case: numbers
+                rows.append(np.array([values]))
+                continue
+            parts = [np.atleast_2d(np.asarray(v, dtype=float)) for v in values]
             parts = [p for p in parts if p.size]
             if not parts:
                 continue
@@ -513,14 +554,17 @@ def _pose_or_raise(value: Value) -> np.ndarray:
     raise ValueError(f"a pose is [x y z qw qx qy qz] or a 4x4 matrix, not {size} value(s)")
 
 
-def _pose_targets(flow: _Flow) -> list[ast.Expr]:
-    """Expressions in pose position: FRAME right-hand sides, MOVE and APPRO targets."""
-    out: list[ast.Expr] = []
+def _pose_targets(flow: _Flow) -> list[tuple[ast.Expr, ast.Expr | None]]:
+    """Expressions in pose position (FRAME right-hand sides, MOVE and APPRO targets),
+    each with the APPRO distance (the robot stops that far back along tool z)."""
+    out: list[tuple[ast.Expr, ast.Expr | None]] = []
     for stmt in flow.stmts[: flow.n_stmts]:
         if isinstance(stmt, ast.FrameDef):
-            out.append(stmt.value)
-        elif isinstance(stmt, (ast.Move, ast.Appro)):
-            out.append(stmt.target)
+            out.append((stmt.value, None))
+        elif isinstance(stmt, ast.Move):
+            out.append((stmt.target, None))
+        elif isinstance(stmt, ast.Appro):
+            out.append((stmt.target, stmt.distance))
     return out
 
 
@@ -548,10 +592,18 @@ def _check_constants(flow: _Flow, diags: list[Diagnostic], check_reach: bool) ->
             if isinstance(stmt, (ast.Speed, ast.Acc)):
                 _check_fraction(stmt, folder, diags)
         reach: list[tuple[ast.Expr, np.ndarray]] = []
-        for target in _pose_targets(flow):
+        for target, distance in _pose_targets(flow):
             pose = _check_pose(target, folder, diags)
-            if pose is not None and not isinstance(target, ast.FrameRef):
-                reach.append((target, pose))  # a bare frame is checked where it is set
+            if pose is None:
+                continue
+            if distance is not None:  # APPRO F, d goes to F moved back d along tool z
+                d = _scalar(folder.fold(distance))
+                if d is None:
+                    continue
+                pose = offset_tool(pose, [0.0, 0.0, -d])
+            elif isinstance(target, ast.FrameRef):
+                continue  # a bare frame is checked where it is set
+            reach.append((target, pose))
     if check_reach:
         for target, pose in reach:
             _check_reach(target, pose, diags)
@@ -640,8 +692,20 @@ def _check_reach(target: ast.Expr, pose: np.ndarray, diags: list[Diagnostic]) ->
 
 
 def _check_statements(
-    flow: _Flow, facts: _Facts, lines: list[str], diags: list[Diagnostic]
+    flow: _Flow, facts: _Facts, source: tuple[str, list[str]], diags: list[Diagnostic]
 ) -> None:
+    path, lines = source
+    for expr in facts.reserved:
+        name = expr.id if isinstance(expr, ast.Name) else expr.name
+        diags.append(
+            error(
+                "E003",
+                f"'{name}' is a Python keyword and cannot be used as a name",
+                expr.span,
+                "reserved by Python",
+                "expressions and `!` escapes share names with Python; choose another name",
+            )
+        )
     for stmt in flow.stmts[: flow.n_stmts]:
         if isinstance(stmt, ast.For):
             _check_for(stmt, diags)
@@ -656,7 +720,7 @@ def _check_statements(
                         warning(
                             "W204",
                             f"GLOBAL {name} is never used",
-                            _global_name_span(stmt, name, lines),
+                            _global_name_span(stmt, name, lines, path),
                             "declared here only",
                             "remove it, or use it (programs share GLOBALs)",
                         )
@@ -678,7 +742,7 @@ def _check_for(stmt: ast.For, diags: list[Diagnostic]) -> None:
 
 
 def _check_trajectory(stmt: ast.Trajectory, diags: list[Diagnostic]) -> None:
-    for mode, span in zip(stmt.modes, stmt.mode_spans):
+    for mode, span in zip(stmt.modes, stmt.mode_spans, strict=True):
         if mode in TRAJECTORY_MODES:
             continue
         close = difflib.get_close_matches(mode, TRAJECTORY_MODES, n=1)
@@ -739,9 +803,11 @@ def _python_names(code: str) -> set[str]:
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z_0-9]*")
 
 
-def _global_name_span(stmt: ast.Global, name: str, lines: list[str]) -> ast.Span:
+def _global_name_span(stmt: ast.Global, name: str, lines: list[str], path: str) -> ast.Span:
     """Find `name` in the GLOBAL statement's own text (comments and `...` tails cut)."""
     s = stmt.span
+    if s.path != path:  # spliced in from an INCLUDEd file: its text is not at hand
+        return s
     word = re.compile(rf"(?<![A-Za-z_0-9]){re.escape(name)}(?![A-Za-z_0-9])")
     for number in range(s.line, min(s.end_line, len(lines)) + 1):
         text = lines[number - 1]
