@@ -6,6 +6,9 @@ diagnostic, by exact line and column.
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import pytest
 
 from matrol import resources
@@ -547,3 +550,13 @@ def test_nesting_up_to_the_limit_and_long_flat_sums_are_fine():
     assert isinstance(expr("-" * (MAX_NESTING - 1) + "1"), ast.Unary)
     assert expr("+".join(["1"] * MAX_NESTING)).op == "+"
     assert expr("(" * 500 + "1" + ")" * 500).value == 1  # parentheses add no depth
+
+
+def test_package_reexports_load_lazily():
+    import matrol.language as language
+    from matrol.language import lint, parser
+
+    assert language.parse is parser.parse and language.lint_source is lint.lint_source
+    code = "import sys, matrol.language.ast; print('lark' in sys.modules, 'numpy' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False"]
