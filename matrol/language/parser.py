@@ -132,6 +132,7 @@ _WORDS = {
     "DOT": "'.'",
     "TRANSPOSE": "`'`",
     "TILDE": "'~'",
+    "END_IF": "END IF",
 }
 
 
@@ -277,7 +278,9 @@ def _syntax_diagnostic(exc: UnexpectedInput, text: str, path: str) -> Diagnostic
     )
 
 
-_BLOCK_CLOSERS = {"UNTIL": "REPEAT", "NEXT": "FOR", "ENDIF": "IF", "ELSE": "IF", "ELSEIF": "IF"}
+_BLOCK_CLOSERS = {
+    "UNTIL": "REPEAT", "NEXT": "FOR", "ENDIF": "IF", "END_IF": "IF", "ELSE": "IF", "ELSEIF": "IF",
+}  # fmt: skip
 _OPENER = re.compile(r"^\s*(?:(REPEAT)\b|(FOR)\b|(IF)\b(?=.*\bTHEN\s*(?:%.*)?$))", re.IGNORECASE)
 _CLOSER = re.compile(r"^\s*(?:(UNTIL)\b|(NEXT)\b|(ENDIF)\b|(END\s+IF)\b)", re.IGNORECASE)
 
@@ -316,7 +319,9 @@ def _as_frame_target(expr: ast.Expr) -> ast.Expr:
 
 
 # An element of a NUM_MATRIX token (the sign directly before its digits), or a row break.
-_MATRIX_ELEMENT = re.compile(r"([-+]?)((?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?)|;")
+_MATRIX_ELEMENT = re.compile(
+    r"([-+]?)((?:[0-9]+(?:\.(?!\.\.)[0-9]*)?|\.[0-9]+)(?:[eE][-+]?[0-9]+)?)|;"
+)
 _PY_COMMENT = re.compile(r"""('''|\"\"\"|'|"|%)""")
 
 

@@ -335,6 +335,31 @@ def test_blank_separates_matrix_elements_matlab_style():
     assert len(expr("[a - b]").rows[0]) == 1
 
 
+def test_word_operators_inside_brackets_are_operators_not_elements():
+    # `[a and b]` used to be three elements, the middle one a variable named `and`.
+    (e,) = expr("[a and b]").rows[0]
+    assert isinstance(e, ast.Logical) and e.op == "and"
+    (e, one) = expr("[a OR b, 1]").rows[0]
+    assert e.op == "or" and one.value == 1
+    a, e = expr("[a not b]").rows[0]
+    assert a.id == "a" and e.op == "not"
+    assert [el.id for el in expr("[band or_x]").rows[0]] == ["band", "or_x"]
+
+
+def test_continuation_inside_brackets_separates_like_a_blank():
+    src = "FRAME 1 = [0 0 1.1 ...  position\n     0.707 0 0.707 0]\n"
+    assert numbers(stmt(src).value) == [0, 0, 1.1, 0.707, 0, 0.707, 0]
+    assert numbers(expr("[1 ...\n-2]")) == [1, -2]
+    assert len(expr("[1 + ...\n 2]").rows[0]) == 1  # an operator before it continues
+    assert len(expr("[1 ...\n - 2]").rows[0]) == 1  # `- 2`: binary, as in Matlab
+
+
+def test_a_number_before_a_continuation():
+    e = expr("1...\n+ 2")  # the dot after 1 starts `...`, not a decimal point
+    assert e.op == "+" and e.left.value == 1 and (e.span.end_line, e.span.end_col) == (2, 4)
+    assert expr("1.").value == 1.0 and expr("1.e3").value == 1000.0
+
+
 def test_matrix_rows_and_separators():
     m = expr("[1, 2; 3 4]")
     assert [[el.value for el in row] for row in m.rows] == [[1, 2], [3, 4]]
@@ -488,12 +513,18 @@ def test_next_without_for():
         ("UNTIL x\n", "UNTIL without a matching REPEAT", 1),
         ("x = 1\nIF x THEN\n  y = 1\n", "IF is never closed by ENDIF", 2),
         ("ENDIF\n", "ENDIF without a matching IF", 1),
+        ("x = 1\nEND IF\n", "END IF without a matching IF", 2),
         ("IF x THEN\n  y = 1\nELSE\nELSE\nENDIF\n", "ELSE without a matching IF", 4),
     ],
 )
 def test_unbalanced_blocks(source, message, line):
     d = first_error(source)
     assert (d.code, d.message, d.span.line) == ("E001", message, line)
+
+
+def test_a_missing_closer_is_named_in_words():
+    d = first_error("IF x THEN\n  y = 1\nELSE\n  y = 2\nELSE\n")
+    assert (d.span.line, d.label) == (5, "expected ENDIF or END IF")
 
 
 def test_if_without_then_hints_at_then():
