@@ -187,16 +187,22 @@ class Arm:
 
     def stop(self) -> None:
         """Brake smoothly to rest from the motion in progress, then hold."""
+        # Brake time 0 is when x_d and xd_d were true: the last tick sampled them, then
+        # stepped the backend by dt. Starting the brake at `time` instead repeated that
+        # sample, x_d stalled for a tick and the controller jumped the velocity by about
+        # Kp v dt (20-40 rad/s^2 at 1 rad/s, far above the deceleration limits).
+        sampled = self.backend.time - self.backend.dt
         if self._joint is not None:
             self.model.update(self.backend.q)
             self.x_d[:] = self.here()
             np.dot(self.model.jacobian, self.backend.qd, out=self.xd_d)
             self._joint = None
+            sampled = self.backend.time  # measured now
         self._null_until = -1.0
         self._null_law = None
         self._settle_until = -1.0
         self._cart = Brake(self.x_d, self.xd_d, self.limits.a_max, self.limits.alpha_max)
-        self._t0 = self.backend.time
+        self._t0 = sampled
 
     def set_force(self, on: bool, wrench: Array | None) -> None:
         self.force_on = bool(on)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 
+import numpy as np
 import pytest
 
 from matrol.language.diagnostics import MatrolError
@@ -165,3 +166,25 @@ def test_zeros_and_ones_take_matlab_dimensions():
     assert (ns["a"] == 0).all() and (ns["b"] == 1).all()
     assert list(ns["c"]) == [1, 1, 1, 1]
     assert ns["d"].shape == (3,)
+
+
+def test_a_stop_mid_move_does_not_jump_the_velocity():
+    """Arm.stop() started its brake at the current time, but x_d and xd_d had been
+    sampled one tick earlier: the desired pose stalled for a tick and the controller
+    changed the TCP velocity by about Kp v dt at once, 20 rad/s^2 from 1 rad/s (the
+    limit is 4). The brake now starts at the sample's time: the deceleration stays
+    within the Cartesian limits from the first braking tick on."""
+    source = "FRAME 1 = [0.5 0 0.8 0.7071 0 0.7071 0]\nSPEED 0.5\nMOVE 1\n"
+    run = Run(parse(source, "regress.mrl"), KinematicBackend(_model()), RunOptions(max_time=0.7))
+    model = run.backend.model
+    twists = []
+    run.scheduler.after_tick = lambda: twists.append(
+        model.tcp_jacobian(run.backend.q) @ run.backend.qd
+    )
+    assert run.execute() == "error" and run.error.code == "R003"
+    v = np.array(twists)
+    stop = int(round(0.7 / run.backend.dt))
+    assert np.linalg.norm(v[stop, 3:]) > 0.5  # it was turning fast when stopped
+    acc = np.diff(v[stop - 5 :], axis=0) / run.backend.dt
+    assert np.linalg.norm(acc[:, :3], axis=1).max() < 1.05 * model.a_max
+    assert np.linalg.norm(acc[:, 3:], axis=1).max() < 1.05 * model.alpha_max
