@@ -51,7 +51,9 @@ class Arm:
     def __init__(self, backend: Backend, controller: TaskController | None = None) -> None:
         self.backend = backend
         self.model = model = backend.model
-        self.controller = controller or TaskController(model, backend.dt)
+        # A backend with a force sensor supplies its force-control gain Kf (Eq. 4).
+        kf = getattr(backend, "force_gain", None)
+        self.controller = controller or TaskController(model, backend.dt, kf=kf)
         self.limits = CartesianLimits(model.v_max, model.w_max, model.a_max, model.alpha_max,
                                       model.j_max)  # fmt: skip
         n = model.nq
@@ -80,6 +82,9 @@ class Arm:
         self._null_law: TimingLaw | None = None  # a single joint's ramp to its target
         self._null_from = 0.0
         self._null_delta = 0.0
+        self.failure: str | None = None
+        """Why the last motion ended without doing what it was asked (read by the
+        interpreter once the motion is over, which reports it at the statement)."""
         self.q_tick: Array = np.zeros(n)
         """Joint positions at the start of the last tick (what x_d was sampled against)."""
         self.qd_tick: Array = np.zeros(n)
@@ -208,7 +213,11 @@ class Arm:
         self.force_on = bool(on)
         self.f_d[:] = 0.0
         if wrench is not None:
+            # FORCE gives the wrench the tool should apply ([0 0 -10]: press down with
+            # 10 N); the controller's f_d is what the sensor then reads, the environment's
+            # reaction on the tool (Backend.wrench): its negative.
             self.f_d[: len(wrench)] = wrench
+            np.negative(self.f_d, out=self.f_d)
 
     def grip(self, opening: float) -> None:
         self.backend.set_gripper(float(opening))
@@ -244,8 +253,18 @@ class Arm:
             qd = self.controller.compute(q, self.x_d, self.xd_d, backend.wrench, f_d)
             if self._settle_until >= 0.0 and (now >= self._settle_until or self._settled()):
                 self._settle_until = -1.0
-            if self._null_until >= 0.0 and (now >= self._null_until or self._null_reached(q, qd)):
-                self._null_until = -1.0
+            if self._null_until >= 0.0:
+                if self._null_reached(q, qd):
+                    self._null_until = -1.0
+                elif now >= self._null_until:
+                    self._null_until = -1.0
+                    if self._null_joint is not None:
+                        j = self._null_joint
+                        self.failure = (
+                            f"NULLMOVE: joint {j + 1} stopped at {q[j]:.3f} rad, short of "
+                            f"{self._null_target[j]:.3f} rad (the self-motion is blocked, "
+                            "likely by another joint's limit)"
+                        )
             if self._null_law is not None:
                 self._ramp_null(now - self._t0)
         self._monitor(q, qd)
