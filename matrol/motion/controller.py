@@ -25,6 +25,15 @@ position and orientation errors the same time constant 1/kp_pos. f is the wrench
 environment exerts on the tool (base frame, as the backends report it); the force term
 is skipped unless a desired wrench f_d is given and Kf is set.
 
+Force control is hybrid. Along the base axes where a force is asked (f_d,i != 0, the
+constrained directions) the pose term is dropped, xdot_i = Kf_i (f_i - f_d,i): the tool
+moves until the sensed force equals f_d,i and then stays at the surface, however far
+x_d lies beyond it. Along the others (f_d,i = 0) Eq. 4 is kept whole: x_d is followed,
+and the force term makes the arm yield to contact, by Kf f / Kp at equilibrium (the
+listing's FORCE 1, [0 0 0 0 0] is compliance everywhere). A purely parallel law cannot
+press with a set force: a pose error e held by a surface would add Kp e / Kf to it, and
+with Kp = 20 1/s and e = 5 cm that is 500 N for a Kf that keeps the contact stable.
+
 Null-space motion (Eq. 5): xi = -Kn (q - q_null). The paper keeps joint 1 near 0:
 Kn = diag(kn1, 0, ..., 0), q_null = 0. A NULLMOVE retargets it, to one joint's angle or
 to a whole posture (the PA10 has one degree of redundancy: one self-motion, so one
@@ -184,6 +193,9 @@ class TaskController:
         xdot *= self.kp
         xdot += xd_d
         if f_d is not None and self.kf is not None:
+            # Hybrid: along the axes where a force is asked (f_d_i != 0) the force error
+            # alone sets the rate; the others keep the pose and yield to contact.
+            np.copyto(xdot, 0.0, where=f_d != 0.0)
             np.subtract(wrench, f_d, out=self._f6)
             self._f6 *= self.kf
             xdot += self._f6
