@@ -50,9 +50,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"matrol {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument(
+        "--debug", action="store_true", help="show Python tracebacks of internal errors"
+    )
 
     run = sub.add_parser(
         "run",
+        parents=[common],
         help="run a MatRoL program on a simulated robot",
         description="Run a MatRoL program. Without --backend it runs on the simulator; "
         "never on a real robot by default.",
@@ -84,10 +89,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--trace", action="store_true", help="print each executed statement with its time"
     )
-    run.add_argument("--debug", action="store_true", help="show Python tracebacks")
 
     repl = sub.add_parser(
         "repl",
+        parents=[common],
         help="type MatRoL statements and run them on a live simulated robot",
         description="An interactive MatRoL prompt: each statement runs at once on the robot. "
         "Ctrl-C stops a motion, Ctrl-D quits, :help lists the meta-commands.",
@@ -111,6 +116,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     plot = sub.add_parser(
         "plot",
+        parents=[common],
         help="draw a run log: joints against their limits, the TCP path, tracking error",
         description="Plot a CSV log written by `matrol run --log` (PNG or SVG).",
         epilog=PLOT_EXAMPLES,
@@ -123,6 +129,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     lint = sub.add_parser(
         "lint",
+        parents=[common],
         help="check MatRoL programs without running them",
         description="Report syntax errors and likely mistakes as path:line:col diagnostics.",
         epilog=LINT_EXAMPLES,
@@ -143,16 +150,27 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return EXIT_USAGE
     try:
-        if args.command == "run":
-            return cmd_run(args)
-        if args.command == "repl":
-            return cmd_repl(args)
-        if args.command == "plot":
-            return cmd_plot(args)
-        return cmd_lint(args)
+        return _dispatch(args)
     except UsageError as exc:
         print(f"matrol {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except KeyboardInterrupt:
+        return EXIT_INTERRUPTED
+    except Exception as exc:  # noqa: BLE001 - a bug of ours, not of the program
+        if getattr(args, "debug", False):
+            raise
+        print(
+            f"matrol {args.command}: internal error: {type(exc).__name__}: {exc}\n"
+            "  this is a bug in matrol, not in your program; rerun with --debug for the "
+            "traceback and report it",
+            file=sys.stderr,
+        )
+        return EXIT_PROGRAM
+
+
+def _dispatch(args) -> int:
+    commands = {"run": cmd_run, "repl": cmd_repl, "plot": cmd_plot, "lint": cmd_lint}
+    return commands[args.command](args)
 
 
 # --- output ----------------------------------------------------------------------------

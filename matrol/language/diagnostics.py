@@ -29,7 +29,7 @@ class Severity(str, Enum):
 # Every code matrol emits, with what it means (docs/language.md lists them too).
 CODES: dict[str, str] = {
     "E001": "syntax error",
-    "E002": "unterminated string or bracket",
+    "E002": "unterminated string",
     "E003": "a keyword used as a name",
     "E004": "file cannot be read",
     "E101": "GOSUB or GOTO to an undefined label",
@@ -42,12 +42,11 @@ CODES: dict[str, str] = {
     "E108": "frame the robot cannot reach",
     "E109": "unknown TRAJECTORY mode",
     "E110": "malformed pose",
-    "E111": "included file not found or cyclic",
+    "E111": "included file not found",
     "W201": "subroutine falls through into the next label",
     "W202": "unreachable code",
     "W203": "quaternion is not unit length",
     "W204": "GLOBAL never used",
-    "W205": "variable used before it is assigned",
     "R001": "runtime error",
     "R002": "safety stop",
     "R003": "time limit reached",

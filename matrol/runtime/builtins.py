@@ -1,6 +1,7 @@
 """The names every program and its `!` escapes see: stdlib builtins, `np`, `robot`.
 
-Matlab-flavoured helpers (sin, norm, zeros, ...), frame builders for the three ways
+Matlab-flavoured helpers (sin, norm, zeros, ...; Python's own abs, min, max, sum and
+round are left unshadowed, since escapes are Python), frame builders for the three ways
 the paper names orientations (quaternion, roll-pitch-yaw, ZYZ Euler), and a
 read-only view of the robot. docs/language.md lists them; later layers (vision)
 add their builtins through `register`.
@@ -100,15 +101,6 @@ def _zyz(frame) -> np.ndarray:
     return np.array(matrix_to_zyz(quat_to_matrix(np.asarray(frame, float)[3:7])))
 
 
-def _max(a, b=None):
-    """Matlab max: of one array, or elementwise of two (never numpy's axis argument)."""
-    return np.max(a) if b is None else np.maximum(a, b)
-
-
-def _min(a, b=None):
-    return np.min(a) if b is None else np.minimum(a, b)
-
-
 def _filled(value: float):
     """Matlab's zeros/ones: (n) a vector of n (matrol's reading), (m, n) or ([m n]) an
     m-by-n matrix, a vector when m or n is 1 (MatRoL does not tell rows from columns)."""
@@ -156,15 +148,10 @@ BUILTINS: dict[str, object] = {
     "sqrt": np.sqrt,
     "exp": np.exp,
     "log": np.log,
-    "abs": np.abs,
     "floor": np.floor,
     "ceil": np.ceil,
-    "round": np.round,
     "mod": np.mod,
     "sign": np.sign,
-    "min": _min,
-    "max": _max,
-    "sum": np.sum,
     "norm": np.linalg.norm,
     "cross": np.cross,
     "dot": np.dot,

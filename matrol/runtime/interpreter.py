@@ -264,6 +264,9 @@ class Interpreter:
             elif nxt is _WAIT:
                 while arm.busy:
                     yield
+                if arm.failure is not None:
+                    failure, arm.failure = arm.failure, None
+                    raise self._error(op, MotionError(failure))
                 pc += 1
             elif isinstance(nxt, float):  # DELAY: wait until that time
                 while arm.time < nxt:
