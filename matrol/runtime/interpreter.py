@@ -226,6 +226,8 @@ class Interpreter:
         self.trace: Callable[[Op], None] | None = None
         """Called with each operation before it runs (--trace); set before the first tick."""
         self.finished = False
+        self.shared: dict[str, object] | None = None
+        """The GLOBAL values of all programs on the clock (set by the Scheduler)."""
         self._loops: dict[int, list] = {}
         self._stack: list[int] = []
         namespace[FRAME_FN] = self._frame
@@ -331,9 +333,15 @@ class Interpreter:
                 self.ns[op.a] = pose
             return None
         if kind == "global":
+            shared = self.shared
             for name in op.a:
                 if name not in self.global_names:
                     self.global_names.append(name)
+                    # As Matlab's `global x`: bind to the value another program gave it
+                    # (publishing the empty default instead would erase that value).
+                    if shared is not None and name in shared:
+                        self.ns[name] = shared[name]
+                        continue
                 self.ns.setdefault(name, EMPTY)
             return None
         if kind == "index_assign":

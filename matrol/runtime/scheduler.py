@@ -36,6 +36,8 @@ class Scheduler:
             raise ValueError("a scheduler needs at least one program")
         self.tasks = tasks
         self.shared: dict[str, object] = {}
+        for task in tasks:  # a GLOBAL statement binds to the shared value
+            task.interpreter.shared = self.shared
         self.ticks = 0
         self.after_tick: Callable[[], None] | None = None
         """Called after every tick (the CSV log, the live view); None costs nothing."""

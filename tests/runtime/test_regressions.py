@@ -13,9 +13,13 @@ import pytest
 
 from matrol.language.diagnostics import MatrolError
 from matrol.language.parser import parse
+from matrol.motion.arm import Arm
 from matrol.robots.kinematic import KinematicBackend
 from matrol.robots.model import RobotModel
+from matrol.runtime.builtins import make_namespace
+from matrol.runtime.interpreter import Interpreter
 from matrol.runtime.runner import Run, RunOptions
+from matrol.runtime.scheduler import Scheduler, Task
 
 
 @functools.cache
@@ -188,3 +192,21 @@ def test_a_stop_mid_move_does_not_jump_the_velocity():
     acc = np.diff(v[stop - 5 :], axis=0) / run.backend.dt
     assert np.linalg.norm(acc[:, :3], axis=1).max() < 1.05 * model.a_max
     assert np.linalg.norm(acc[:, 3:], axis=1).max() < 1.05 * model.alpha_max
+
+
+def test_declaring_a_global_keeps_the_value_another_program_gave_it():
+    """With two programs on one clock, a program declaring GLOBAL x after the other
+    had set x took the empty default and published it back, erasing x for both: a
+    ping-pong over GLOBALs never ended. GLOBAL now binds to the shared value."""
+
+    def task(source):
+        arm = Arm(KinematicBackend(RobotModel.load()))
+        return Task(Interpreter(parse(source, "t.mrl"), arm, make_namespace(arm)), arm)
+
+    first = task("GLOBAL x\nx = 42\nDELAY 0.01\ny = x\n")
+    second = task("GLOBAL x\nz = x\n")
+    sched = Scheduler([first, second])
+    while not sched.done:
+        sched.tick()
+    assert second.interpreter.ns["z"] == 42
+    assert first.interpreter.ns["y"] == 42
