@@ -176,8 +176,10 @@ def _dispatch(args) -> int:
 # --- output ----------------------------------------------------------------------------
 
 
-def _print_diagnostics(diagnostics, source: str | None, stream=sys.stderr) -> None:
-    """rustc-style text; coloured by rich when the stream is a terminal."""
+def _print_diagnostics(diagnostics, source: str | None, stream=None) -> None:
+    """rustc-style text; coloured by rich when the stream is a terminal. The stream is
+    looked up when called (default sys.stderr), so a redirected stderr gets the text."""
+    stream = sys.stderr if stream is None else stream
     if not diagnostics:
         return
     text = "\n".join(d.render(source) for d in diagnostics)
