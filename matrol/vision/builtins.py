@@ -1,0 +1,274 @@
+r"""The vision builtins a MatRoL program and its `!` escapes call: atks, vsm_Rot, vsm_config.
+
+    ! atks('A')                               % track the cube with letter A
+    ! [xc,ex,ey] = vsm_Rot(atk_pos,atk_rot)   % one servo step (Eq. 6)
+    ! vsm_config(Kg=0.4, timeout=3)           % change the servo's parameters
+
+Namespace variables, updated at every delivered camera frame while a pattern is tracked:
+
+    atk_pos    marker centre in the camera frame, m (3,)          } of the tracked face,
+    atk_rot    marker rotation, camera <- marker (3, 3)           } last time it was seen
+    atk_seen   whether the pattern was seen in the latest frame
+    atk_time   capture time of the last frame that saw it, s (nan before)
+
+vsm_Rot(atk_pos, atk_rot) returns [xc, ex, ey]: xc the new reference frame
+[x y z qw qx qy qz] it gave the controller, ex the remaining position error (m) and ey the
+remaining orientation error (rad), as the camera saw them (matrol.vision.servo). It is
+meant to be called every tick in a loop, as the listing does; it applies a correction
+only when a new measurement has arrived since its last call and otherwise returns its
+previous answer and keeps the target. While the pattern is not seen it holds the pose;
+after `timeout` seconds without a sighting (counted from the later of the last sighting
+and the start of the servo episode) it raises VisionError naming the pattern, which the
+interpreter reports as a runtime error at the escape's line.
+
+Servo parameters (vsm_config; docs/vision.md):
+
+    Kg        K_g, the fraction of the correction applied per camera frame      0.5
+    standoff  distance from the grasp pose back along tool z, m                 0.15
+    grip      the grasp pose of the TCP in the tracked face's marker frame (4x4);
+              default: at the cube centre, tool z into the face, tool x down the
+              face (-marker y): the fingers close horizontally on the side faces
+    incline   tilt of the approach, rad: the grasp pose turned about the marker's x
+              axis so that tool z points down into the cube by this angle        0
+    T_d       the desired marker pose in the camera frame (4x4); by default it
+              follows from grip, standoff and the nominal camera mount:
+              T_d = (G T_m)^-1 with G = grip Trans(0, 0, -standoff)
+    timeout   seconds without a sighting before vsm_Rot gives up               2.0
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+DEFAULT_GAIN = 0.5
+DEFAULT_STANDOFF = 0.15
+DEFAULT_TIMEOUT = 2.0
+VISION_NAMES = ("atks", "vsm_Rot", "vsm_config")
+
+
+class VisionError(RuntimeError):
+    """A vision failure the program sees as a runtime error (pattern lost, no camera)."""
+
+
+def _default_grip(cube_size: float) -> Array:
+    """TCP at the cube centre, tool z = -marker z, tool x = -marker y, tool y = -marker x."""
+    G = np.eye(4)
+    G[:3, :3] = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+    G[:3, 3] = [0.0, 0.0, -cube_size / 2]
+    return G
+
+
+@dataclass
+class ServoConfig:
+    """The settable servo parameters (module docstring)."""
+
+    Kg: float = DEFAULT_GAIN
+    standoff: float = DEFAULT_STANDOFF
+    timeout: float = DEFAULT_TIMEOUT
+    incline: float = 0.0
+    cube_size: float = 0.05
+    marker_length: float = 0.0375
+    grip: Array | None = None
+    T_d: Array | None = None
+
+    def grasp_in_marker(self) -> Array:
+        """The grasp TCP pose in the marker frame (incline applied)."""
+        G = _default_grip(self.cube_size) if self.grip is None else np.array(self.grip, float)
+        if self.incline:
+            # Turn about the marker's x axis through the cube centre: tool z then points
+            # down into the cube by `incline` (marker y is up on a side face).
+            c, s = math.cos(-self.incline), math.sin(-self.incline)
+            Rx = np.eye(4)
+            Rx[1:3, 1:3] = [[c, -s], [s, c]]
+            centre = np.eye(4)
+            centre[2, 3] = -self.cube_size / 2
+            G = centre @ Rx @ np.linalg.inv(centre) @ G
+        return G
+
+    def grip_in_marker(self, mount: Array | None = None) -> Array:
+        """The servo's goal: the TCP pose in the marker frame, standoff back from the grasp
+        (or, when T_d is set, the pose T_d implies through `mount`)."""
+        if self.T_d is not None and mount is not None:
+            from matrol.vision.servo import inverse
+
+            return inverse(np.asarray(self.T_d, float)) @ inverse(mount)
+        back = np.eye(4)
+        back[2, 3] = -self.standoff
+        return self.grasp_in_marker() @ back
+
+    def as_dict(self) -> dict:
+        return {
+            "Kg": self.Kg,
+            "standoff": self.standoff,
+            "timeout": self.timeout,
+            "incline": self.incline,
+            "grip": None if self.grip is None else np.asarray(self.grip).tolist(),
+            "T_d": None if self.T_d is None else np.asarray(self.T_d).tolist(),
+        }
+
+
+def _transform(value, what: str) -> Array | None:
+    if value is None:
+        return None
+    T = np.asarray(value, dtype=float)
+    if T.shape == (7,):
+        from matrol.motion.pose import pose_to_matrix
+
+        return pose_to_matrix(T)
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        raise ValueError(f"vsm_config: {what} is a 4x4 transform or a 7-vector frame")
+    return T
+
+
+class _Servo:
+    """vsm_Rot's state across calls within a run."""
+
+    def __init__(self, session) -> None:
+        self.session = session
+        self.pbvs = None
+        self.T_ref: Array | None = None
+        self.used_frame = -1
+        self.result: list | None = None
+
+    def start(self) -> None:
+        """A new episode: the reference starts at the TCP, at rest."""
+        from matrol.motion.pose import pose_to_matrix
+        from matrol.vision.servo import PBVS, desired_marker_in_camera
+
+        s = self.session
+        mount = s.camera.mount
+        T_d = desired_marker_in_camera(s.config.grip_in_marker(mount), mount)
+        self.pbvs = PBVS(T_d, mount, s.config.Kg, s.rate)
+        here = s.arm.here()
+        self.T_ref = pose_to_matrix(here)
+        self.used_frame = -1
+        self.result = [here, math.inf, math.inf]
+
+    def __call__(self, atk_pos=None, atk_rot=None) -> list:
+        from matrol.motion.pose import matrix_to_pose
+        from matrol.vision.servo import ServoLimits
+
+        s = self.session
+        tr = s.tracker
+        if tr is None or tr.marker is None:
+            raise VisionError("vsm_Rot: no pattern is tracked; call atks('A') first")
+        arm = s.arm
+        now = arm.time
+        ep = s.episode
+        if ep is None:
+            ep = s.open_episode(tr.pattern)
+            self.start()
+        ep.t_end = now
+        seen = tr.last_seen
+        since = ep.t_start if seen is None else max(seen.t_capture, ep.t_start)
+        if now - since > s.config.timeout:
+            raise VisionError(
+                f"pattern {tr.pattern!r} not seen for {now - since:.1f} s: vsm_Rot gave up "
+                f"after its {s.config.timeout:g} s timeout"
+            )
+        latest = tr.latest
+        if seen is None or (latest is not None and not latest.seen):
+            self.pbvs.reset()  # hold: the target stays; resume from rest
+            return self.result
+        if seen.frame == self.used_frame:
+            return self.result
+        self.used_frame = seen.frame
+        T_c = _measured(atk_pos, atk_rot, seen.T_c)
+        model = arm.model
+        limits = ServoLimits(arm.speed * model.v_max, arm.speed * model.w_max,
+                             arm.acc * model.a_max, arm.acc * model.alpha_max)  # fmt: skip
+        step = self.pbvs.step(T_c, seen.T_r, self.T_ref, limits)
+        self.T_ref = step.target
+        xc = matrix_to_pose(step.target)
+        arm.set_target(xc)
+        s.note_step(step, seen.t_capture)
+        self.result = [xc, step.ex, step.ey]
+        return self.result
+
+
+def _measured(pos, rot, fallback: Array) -> Array:
+    """T_c from the program's atk_pos / atk_rot (what it passed), else the tracker's."""
+    try:
+        p = np.asarray(pos, dtype=float).reshape(3)
+        R = np.asarray(rot, dtype=float).reshape(3, 3)
+    except (TypeError, ValueError):
+        return fallback
+    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(R))):
+        return fallback
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = p
+    return T
+
+
+def install(ns: dict, session) -> None:
+    """Bind the vision builtins of `session` into a program namespace."""
+    from matrol.robots import markers
+
+    servo = _Servo(session)
+    session.servo = servo
+
+    def atks(pattern=None) -> None:
+        """Select the tracked pattern (a cube letter); atks() or atks('') stops tracking."""
+        if pattern is None or (isinstance(pattern, str) and pattern == ""):
+            if session.tracker is not None:
+                session.tracker.select(None, session.arm.time)
+            session.close_episode()
+            return
+        if not isinstance(pattern, str):
+            raise VisionError(f"atks: a pattern is a letter such as 'A', got {pattern!r}")
+        markers.marker_id(pattern)  # ValueError naming it when there is no such marker
+        tracker = session.ensure_tracker()
+        tracker.select(pattern.upper(), session.arm.time)
+        session.close_episode()
+        ns["atk_seen"] = False
+
+    def vsm_config(**changes) -> dict:
+        """Read (no arguments) or set the servo parameters; returns them all."""
+        cfg = session.config
+        for key, value in changes.items():
+            if key == "Kg":
+                value = float(value)
+                if not 0.0 < value <= 1.0:
+                    raise ValueError(f"vsm_config: Kg must be in (0, 1], got {value}")
+                cfg.Kg = value
+            elif key in ("standoff", "timeout", "incline"):
+                value = float(value)
+                if key == "timeout" and not value > 0.0:
+                    raise ValueError("vsm_config: timeout must be positive")
+                setattr(cfg, key, value)
+            elif key in ("grip", "T_d"):
+                setattr(cfg, key, _transform(value, key))
+            else:
+                raise ValueError(
+                    f"vsm_config: no parameter {key!r}; the parameters are Kg, standoff, "
+                    "timeout, incline, grip, T_d"
+                )
+        if changes and session.episode is not None:
+            servo.start()  # new parameters take effect from the current pose
+        return cfg.as_dict()
+
+    ns["atks"] = atks
+    ns["vsm_Rot"] = servo
+    ns["vsm_config"] = vsm_config
+    ns.setdefault("atk_seen", False)
+    ns.setdefault("atk_time", math.nan)
+
+
+def install_unavailable(ns: dict, backend_name: str) -> None:
+    """Vision builtins for a backend without a camera: each explains and fails."""
+
+    def unavailable(*_args, **_kwargs):
+        raise VisionError(
+            f"the {backend_name} backend has no camera: vision needs the simulator "
+            "(matrol run --sim)"
+        )
+
+    for name in VISION_NAMES:
+        ns[name] = unavailable

@@ -1,0 +1,281 @@
+r"""Vision in one run: the tracker on the run's clock, the vision builtins, the servo report.
+
+`attach(run)` is the runner's one entry point. A backend without a wrist camera (the
+kinematic one) gets no session, so a run without vision pays nothing; the vision
+builtins are still defined there and fail with a message saying why. With a camera,
+`attach` installs the builtins (matrol.vision.builtins) into the program's namespace and
+chains `VisionSession.tick` into the scheduler's after-tick hook; nothing heavy (cv2, the
+renderer) is loaded until the program calls atks.
+
+Servo episodes (the report's "servo" list). An episode starts at the first vsm_Rot call
+after atks and ends when the program commands another motion (a MOVE, TDEPART, ... : the
+arm is busy with something other than the servo's setpoint), when atks selects again, or
+when the run ends; its t_end is the time of its last vsm_Rot call. While it is open the
+ground truth is sampled every control tick: the true TCP against the desired TCP on the
+true cube, i.e. the pose the grip parameters ask for relative to the tracked face of the
+cube where the simulator has it. t_5mm_6deg and t_1mm_1deg are the times (from t_start)
+after which that error stayed within 5 mm and 6 deg (1 mm and 1 deg) until t_end; null
+when it never did.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from matrol.vision.servo import ServoStep, inverse, pose_errors
+
+Array = NDArray[np.float64]
+
+THRESHOLDS = {"t_5mm_6deg": (0.005, math.radians(6.0)), "t_1mm_1deg": (0.001, math.radians(1.0))}
+
+
+@dataclass
+class Episode:
+    """One servo episode, with its ground-truth and camera error series (Fig. 7)."""
+
+    pattern: str
+    t_start: float
+    t_end: float
+    t: list[float] = field(default_factory=list)
+    pos_err: list[float] = field(default_factory=list)
+    ori_err: list[float] = field(default_factory=list)
+    cam_t: list[float] = field(default_factory=list)
+    cam_ex: list[float] = field(default_factory=list)
+    cam_ey: list[float] = field(default_factory=list)
+    desired: Array | None = None
+    """Desired TCP (4x4) on the true cube; None until the face is known."""
+
+    def settle_time(self, pos: float, ori: float) -> float | None:
+        """Time from t_start after which the error stayed within (pos, ori) until t_end."""
+        t_in = None
+        for t, p, o in zip(self.t, self.pos_err, self.ori_err, strict=True):
+            if t > self.t_end + 1e-9:
+                break
+            if p <= pos and o <= ori:
+                if t_in is None:
+                    t_in = t
+            else:
+                t_in = None
+        return None if t_in is None else t_in - self.t_start
+
+    def summary(self) -> dict:
+        last = None
+        for i in range(len(self.t) - 1, -1, -1):
+            if self.t[i] <= self.t_end + 1e-9:
+                last = i
+                break
+        out = {"pattern": self.pattern, "t_start": self.t_start, "t_end": self.t_end}
+        for key, (p, o) in THRESHOLDS.items():
+            out[key] = self.settle_time(p, o)
+        out["final_pos_err_m"] = None if last is None else self.pos_err[last]
+        out["final_ori_err_rad"] = None if last is None else self.ori_err[last]
+        return out
+
+
+class VisionSession:
+    """The per-run vision state; see the module docstring."""
+
+    def __init__(
+        self,
+        arm,
+        namespace: dict,
+        camera_factory: Callable[[], object],
+        *,
+        rate: float = 30.0,
+        noise: float = 1.0,
+        seed: int | None = 0,
+        truth: Callable[[str], Array | None] | None = None,
+        latency_frames: int = 1,
+    ) -> None:
+        from matrol.vision.builtins import ServoConfig, install
+
+        if not rate > 0.0:
+            raise ValueError(f"--camera-rate must be positive, got {rate:g}")
+        if noise < 0.0:
+            raise ValueError(f"--camera-noise must be >= 0, got {noise:g}")
+        self.arm = arm
+        self.ns = namespace
+        self._camera_factory = camera_factory
+        self.rate = float(rate)
+        self.noise = float(noise)
+        self.seed = seed
+        self.latency_frames = latency_frames
+        self.truth = truth
+        self.tracker = None
+        self.camera = None
+        self.config = ServoConfig()
+        self.episodes: list[Episode] = []
+        self.episode: Episode | None = None
+        self.servo = None  # matrol.vision.builtins.Servo, made with the tracker
+        install(namespace, self)
+
+    # --- lazily built -------------------------------------------------------------------
+
+    def ensure_tracker(self):
+        """The tracker, built on first use (imports cv2, creates the renderer)."""
+        if self.tracker is None:
+            from matrol.robots import markers
+            from matrol.vision.detect import MarkerDetector
+            from matrol.vision.tracker import Tracker
+
+            cam = self.camera = self._camera_factory()
+            side = getattr(cam, "marker_length", None) or self.config.marker_length
+            detector = MarkerDetector(markers.DICTIONARY, cam.intrinsics, side)
+            self.tracker = Tracker(
+                cam, detector, markers.marker_id, self.arm.here, rate=self.rate,
+                latency_frames=self.latency_frames, noise=self.noise, seed=self.seed,
+            )  # fmt: skip
+        return self.tracker
+
+    # --- per tick -----------------------------------------------------------------------
+
+    def tick(self) -> None:
+        """After every control tick: camera frames, namespace updates, episode watch."""
+        tracker = self.tracker
+        if tracker is None or tracker.marker is None:
+            return
+        now = self.arm.time
+        m = tracker.tick(now)
+        if m is not None:
+            ns = self.ns
+            ns["atk_seen"] = m.seen
+            if m.seen:
+                T = m.T_c
+                ns["atk_pos"] = T[:3, 3].copy()
+                ns["atk_rot"] = T[:3, :3].copy()
+                ns["atk_time"] = m.t_capture
+        ep = self.episode
+        if ep is not None:
+            if self.arm.busy:  # another motion took over: the servo loop was left
+                self.close_episode()
+            else:
+                self._record_truth(ep, now, m)
+
+    def _record_truth(self, ep: Episode, now: float, m) -> None:
+        if self.truth is None:
+            return
+        if ep.desired is None or (m is not None and m.seen):
+            ep.desired = self._desired_on_truth(ep.pattern)
+            if ep.desired is None:
+                return
+        from matrol.motion.pose import pose_to_matrix
+
+        tcp = pose_to_matrix(self.arm.here())
+        p, o = pose_errors(inverse(ep.desired) @ tcp)
+        ep.t.append(now)
+        ep.pos_err.append(p)
+        ep.ori_err.append(o)
+
+    def _desired_on_truth(self, pattern: str) -> Array | None:
+        """The desired TCP on the true cube: the true face nearest the tracked one."""
+        from matrol.robots import markers
+        from matrol.vision.tracker import _upright
+
+        cube = self.truth(pattern)
+        face = self.tracker._face if self.tracker is not None else None
+        if cube is None or face is None:
+            return None
+        side = self.config.cube_size
+        n_est = face.T_world[:3, 2]
+        best = max(
+            (cube @ markers.marker_in_cube(f, side) for f in markers.FACES),
+            key=lambda M: float(M[:3, 2] @ n_est),
+        )
+        M = best.copy()
+        M[:3, :3] = _upright(best[:3, :3], np.array([0.0, 0.0, 1.0]))
+        return M @ self.config.grip_in_marker(self.camera.mount)
+
+    # --- episodes -----------------------------------------------------------------------
+
+    def open_episode(self, pattern: str) -> Episode:
+        now = self.arm.time
+        ep = Episode(pattern, now, now)
+        self.episode = ep
+        self.episodes.append(ep)
+        return ep
+
+    def close_episode(self) -> None:
+        self.episode = None
+
+    def note_step(self, step: ServoStep, t_capture: float) -> None:
+        ep = self.episode
+        if ep is not None:
+            ep.cam_t.append(t_capture)
+            ep.cam_ex.append(step.ex)
+            ep.cam_ey.append(step.ey)
+
+    def report(self) -> list[dict]:
+        return [ep.summary() for ep in self.episodes]
+
+    def camera_stats(self) -> dict:
+        tr = self.tracker
+        if tr is None or not tr.stats.detect_s:
+            return {"frames": 0}
+        d = np.array(tr.stats.detect_s) * 1e3
+        return {
+            "frames": tr.stats.frames,
+            "detect_ms_median": float(np.median(d)),
+            "detect_ms_p95": float(np.percentile(d, 95)),
+        }
+
+
+class BackendCamera:
+    """A backend's wrist camera (MujocoBackend: render_wrist_camera, camera_matrix, ...)."""
+
+    def __init__(self, backend) -> None:
+        from matrol.vision.detect import CameraIntrinsics
+
+        K = backend.camera_matrix()
+        w, h = backend.camera_size
+        self.intrinsics = CameraIntrinsics(w, h, K[0, 0], K[1, 1], K[0, 2], K[1, 2])
+        self.mount = backend.camera_in_tool()
+        self._backend = backend
+        self._buf = np.empty((h, w, 3), np.uint8)
+
+    def capture(self) -> NDArray[np.uint8]:
+        return self._backend.render_wrist_camera(out=self._buf)
+
+
+def _backend_truth(backend) -> Callable[[str], Array | None] | None:
+    poses = getattr(backend, "object_poses", None)
+    if poses is None:
+        return None
+    from matrol.motion.pose import pose_to_matrix
+
+    def truth(pattern: str) -> Array | None:
+        pose = poses().get(pattern.upper())
+        return None if pose is None else pose_to_matrix(pose)
+
+    return truth
+
+
+def attach(run, rate: float = 30.0, noise: float = 1.0) -> VisionSession | None:
+    """Give `run` its vision session if its backend has a wrist camera (else None, and the
+    vision builtins explain that there is no camera)."""
+    backend = run.backend
+    if not hasattr(backend, "render_wrist_camera"):
+        from matrol.vision.builtins import install_unavailable
+
+        install_unavailable(run.namespace, backend.name)
+        return None
+    session = VisionSession(
+        run.arm, run.namespace, lambda: BackendCamera(backend), rate=rate, noise=noise,
+        seed=run.options.seed, truth=_backend_truth(backend),
+    )  # fmt: skip
+    sched = run.scheduler
+    previous = sched.after_tick
+    if previous is None:
+        sched.after_tick = session.tick
+    else:
+
+        def both() -> None:
+            session.tick()
+            previous()
+
+        sched.after_tick = both
+    return session

@@ -1,0 +1,387 @@
+r"""The marker tracker: the wrist camera at its own rate on the simulated clock.
+
+Timing. Frames are captured at t_k = k / f (f = `rate`, 30 Hz by default, the paper's
+webcam) on the same clock as the control loop: `tick(now)` is called every control tick,
+and at the first tick with now >= t_k it captures frame k (render, noise, detection,
+pose) together with the TCP pose T_r at that instant. The measurement is delivered
+`latency` frame periods later (one, by default: a real camera's exposure, transfer and
+processing), at the first tick with now >= t_k + latency / f. A tick with nothing due
+costs one comparison; with no pattern selected the camera is not rendered at all.
+
+Noise (`CameraNoise`, the --camera-noise level L): the image is blurred with a Gaussian
+of sigma 0.7 L px (focus and motion blur of a cheap webcam), then white Gaussian noise of
+sigma 3 L grey levels is added (sensor noise). The noise is drawn from a seeded bank
+larger than the image, read at a random offset every frame: independent enough frame to
+frame, and a fraction of the cost of drawing 300k normals.
+
+Which marker. All six faces of a letter cube carry the same marker (matrol.robots.markers),
+so a frame may show two or three of them. Each detection is turned into a marker pose
+(matrol.vision.detect, with the ambiguity prior below) and given the in-plane quarter turn
+that points its y axis most nearly up in the world (for an upright cube that is already
+so on the side faces). The tracked face is the one whose grasp direction (tool z along
+-normal) is nearest the tool's current z among the side faces (normal within 45 deg of
+horizontal; the top and bottom faces are never targets, so a frame that shows only the
+top counts as not seeing the pattern): the nearest of the cube's four yaw quarter turns. Once a
+face is tracked it is kept while it is seen, unless another is nearer by HYSTERESIS_RAD,
+so a cube seen at 45 deg does not make the servo dither between two faces.
+
+Ambiguity prior. A face seen before is predicted through the camera's own motion: its
+world pose from the previous frame (through the nominal mount), re-expressed in the new
+camera frame. A face not seen before is taken in the solution whose normal is nearest a
+cube face's possible directions on a table (horizontal or vertical).
+
+Up and "world" here use the nominal mount and the TCP pose, so they carry the mount
+error; they only make discrete choices (which face, which solution, which quarter turn),
+which a few degrees of error do not change.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from matrol.vision.detect import (
+    CameraIntrinsics,
+    MarkerDetector,
+    refine_edges,
+    rotation_angle,
+    square_object_points,
+)
+from matrol.vision.servo import inverse as _inverse
+
+Array = NDArray[np.float64]
+
+DEFAULT_RATE_HZ = 30.0
+DEFAULT_LATENCY_FRAMES = 1
+HYSTERESIS_RAD = math.radians(10.0)
+SIDE_FACE_MAX_TILT = math.radians(45.0)
+SAME_FACE_M = 0.02
+"""A detection is the tracked face again if its centre is within this of the prediction."""
+WINDOW_GROWTH = 1.0
+WINDOW_MIN_PX = 24.0
+_UP = np.array([0.0, 0.0, 1.0])
+_Z = np.array([0.0, 0.0, 1.0])
+# Rz(k * 90 deg), k = 0..3: the in-plane quarter turns of a square marker.
+_QUARTER = [
+    np.array([[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0], [0, 0, 1.0]])
+    for a in (0.0, math.pi / 2, math.pi, 3 * math.pi / 2)
+]
+for _q in _QUARTER:
+    _q[np.abs(_q) < 1e-12] = 0.0
+
+
+class Camera(Protocol):
+    """A camera in the gripper: intrinsics, nominal mount, and a way to take a picture."""
+
+    intrinsics: CameraIntrinsics
+    mount: Array
+    """Nominal 4x4 pose of the OpenCV camera frame in the TCP frame."""
+
+    def capture(self) -> NDArray[np.uint8]:
+        """The image now: (H, W, 3) RGB or (H, W) grey, uint8."""
+
+
+class CameraNoise:
+    """Blur then additive Gaussian noise at level `level` (0: a perfect image)."""
+
+    BLUR_PX = 0.7
+    NOISE_DN = 3.0
+    _PAD = 64
+
+    def __init__(self, level: float, shape: tuple[int, int], seed: int | None = 0) -> None:
+        import cv2
+
+        self._cv2 = cv2
+        self.level = float(level)
+        if self.level < 0.0 or not math.isfinite(self.level):
+            raise ValueError(f"the camera noise level must be >= 0, got {level}")
+        self._rng = np.random.default_rng(seed)
+        h, w = shape
+        self._shape = shape
+        self.blur_sigma = self.BLUR_PX * self.level
+        self.noise_sigma = self.NOISE_DN * self.level
+        self._bank = None
+        if self.noise_sigma > 0.0:
+            bank = self._rng.normal(0.0, self.noise_sigma, (h + self._PAD, w + self._PAD))
+            self._bank = np.round(bank).astype(np.int16)
+        self._tmp = np.empty(shape, np.uint8)
+
+    def apply(self, gray: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        """The noisy image (a buffer reused by the next call)."""
+        cv2 = self._cv2
+        if self.level == 0.0:
+            return gray
+        src = gray
+        if self.blur_sigma > 0.0:
+            cv2.GaussianBlur(gray, (0, 0), self.blur_sigma, dst=self._tmp)
+            src = self._tmp
+        if self._bank is not None:
+            h, w = self._shape
+            oy, ox = (int(v) for v in self._rng.integers(0, self._PAD, 2))
+            out = np.empty(self._shape, np.uint8)
+            cv2.add(src, self._bank[oy : oy + h, ox : ox + w], dst=out, dtype=cv2.CV_8U)
+            return out
+        return src.copy() if src is self._tmp else src
+
+
+@dataclass(slots=True)
+class Measurement:
+    """One processed camera frame of the selected pattern."""
+
+    frame: int
+    """Frame number k (captured at k / rate)."""
+    t_capture: float
+    T_r: Array
+    """TCP pose (4x4, base frame) at capture."""
+    seen: bool
+    T_c: Array | None = None
+    """Tracked marker in the camera frame (4x4), when seen."""
+    error_px: float = math.nan
+    ambiguous: bool = False
+    faces: int = 0
+    """Detections of the pattern's marker in the frame (faces of the cube seen)."""
+    refined: bool = False
+    """The corners came from the edge refinement (else from OpenCV's subpixel step)."""
+    detect_s: float = 0.0
+    """Wall time of detection and pose, s."""
+
+
+@dataclass
+class _Face:
+    T_world: Array
+    """The tracked face's marker pose in the base frame (through the nominal mount)."""
+
+
+@dataclass
+class TrackerStats:
+    frames: int = 0
+    detect_s: list[float] = field(default_factory=list)
+
+
+class Tracker:
+    """Camera-rate tracking of one selected pattern; see the module docstring."""
+
+    def __init__(
+        self,
+        camera: Camera,
+        detector: MarkerDetector,
+        pattern_id: Callable[[str], int],
+        tcp_pose: Callable[[], Array],
+        *,
+        rate: float = DEFAULT_RATE_HZ,
+        latency_frames: int = DEFAULT_LATENCY_FRAMES,
+        noise: float = 1.0,
+        seed: int | None = 0,
+    ) -> None:
+        import cv2
+
+        self._cv2 = cv2
+        if not rate > 0.0:
+            raise ValueError(f"the camera rate must be positive, got {rate}")
+        if latency_frames < 0:
+            raise ValueError("the camera latency is a number of frames >= 0")
+        self.camera = camera
+        self.detector = detector
+        self._pattern_id = pattern_id
+        self._tcp_pose = tcp_pose
+        self.rate = float(rate)
+        self.period = 1.0 / self.rate
+        self.latency = latency_frames * self.period
+        intr = camera.intrinsics
+        self.noise = CameraNoise(noise, (intr.height, intr.width), seed)
+        self._gray = np.empty((intr.height, intr.width), np.uint8)
+        self.pattern: str | None = None
+        self.marker: int | None = None
+        self._next_frame = 0  # k of the next capture
+        self._pending: list[Measurement] = []
+        self.latest: Measurement | None = None
+        """The last delivered measurement (seen or not)."""
+        self.last_seen: Measurement | None = None
+        """The last delivered measurement in which the pattern was seen."""
+        self.delivered = 0
+        """Measurements delivered since the pattern was selected."""
+        self._face: _Face | None = None
+        self._face_corners = square_object_points(detector.marker_length)
+        self.stats = TrackerStats()
+
+    # --- selection -------------------------------------------------------------------
+
+    def select(self, pattern: str | None, now: float) -> None:
+        """Track `pattern` (a letter) from the next frame on; None stops the camera."""
+        marker = None if pattern is None else self._pattern_id(pattern)
+        self.pattern = pattern
+        self.marker = marker
+        self._pending.clear()
+        self.latest = self.last_seen = None
+        self.delivered = 0
+        self._face = None
+        # The camera free-runs on the clock: the next frame is the next multiple of 1/f.
+        self._next_frame = math.ceil(now * self.rate - 1e-9)
+
+    @property
+    def active(self) -> bool:
+        return self.marker is not None
+
+    # --- the clock -------------------------------------------------------------------
+
+    def tick(self, now: float) -> Measurement | None:
+        """Call every control tick. Returns the measurement delivered now, if any."""
+        if self.marker is None:
+            return None
+        delivered = None
+        pending = self._pending
+        if pending and now >= pending[0].t_capture + self.latency - 1e-9:
+            delivered = pending.pop(0)
+            self._deliver(delivered)
+        if now >= self._next_frame * self.period - 1e-9:
+            m = self._capture(self._next_frame, now)
+            self._next_frame = math.floor(now * self.rate + 1e-9) + 1
+            if self.latency <= 0.0:
+                self._deliver(m)
+                delivered = m
+            else:
+                pending.append(m)
+        return delivered
+
+    def _deliver(self, m: Measurement) -> None:
+        self.latest = m
+        self.delivered += 1
+        if m.seen:
+            self.last_seen = m
+
+    # --- one frame -------------------------------------------------------------------
+
+    def _capture(self, k: int, now: float) -> Measurement:
+        import time
+
+        from matrol.motion.pose import pose_to_matrix
+
+        T_r = pose_to_matrix(self._tcp_pose())
+        image = self.camera.capture()
+        t0 = time.perf_counter()
+        gray = image
+        if image.ndim == 3:
+            self._cv2.cvtColor(image, self._cv2.COLOR_RGB2GRAY, dst=self._gray)
+            gray = self._gray
+        gray = self.noise.apply(gray)
+        m = self._measure(gray, k, now, T_r)
+        m.detect_s = time.perf_counter() - t0
+        self.stats.frames += 1
+        self.stats.detect_s.append(m.detect_s)
+        return m
+
+    def _measure(self, gray: NDArray[np.uint8], k: int, now: float, T_r: Array) -> Measurement:
+        T_cam = T_r @ self.camera.mount
+        R_cam = T_cam[:3, :3]
+        up = R_cam.T @ _UP  # world up in the camera frame
+        tool_z = self.camera.mount[:3, :3].T @ _Z  # the tool's z in the camera frame
+        predicted = None
+        if self._face is not None:
+            predicted = _inverse(T_cam) @ self._face.T_world
+        detections = self._detect(gray, predicted)
+        m = Measurement(k, now, T_r, False, faces=len(detections))
+        if not detections:
+            return m
+        if predicted is not None:
+            R_pred = predicted[:3, :3]
+
+            def cost(R: Array) -> float:
+                return _quarter_turn_distance(R, R_pred)
+
+        else:
+
+            def cost(R: Array) -> float:
+                # A face of a cube on a table has a horizontal or a vertical normal.
+                c = min(1.0, abs(float(R[:, 2] @ up)))
+                return min(math.asin(c), math.acos(c))
+
+        detector = self.detector
+        sin_side = math.sin(SIDE_FACE_MAX_TILT)
+        pool = []
+        for corners in detections:
+            p = detector.pose(self.marker, corners, cost)
+            # Only side faces are grasp targets (the fingers close on two of them).
+            if p is not None and abs(float(p.R[:, 2] @ up)) < sin_side:
+                pool.append((p, corners))
+        if not pool:
+            return m
+
+        def grasp_angle(p) -> float:
+            return math.acos(max(-1.0, min(1.0, -float(p.R[:, 2] @ tool_z))))
+
+        best = min(pool, key=lambda x: grasp_angle(x[0]))
+        if predicted is not None:
+            for x in pool:
+                if np.linalg.norm(x[0].t - predicted[:3, 3]) < SAME_FACE_M:
+                    if grasp_angle(x[0]) <= grasp_angle(best[0]) + HYSTERESIS_RAD:
+                        best = x
+                    break
+        p, corners = best
+        refined = refine_edges(gray, corners)
+        if refined is not None:
+            p = detector.pose(self.marker, refined, cost) or p
+        T_c = np.eye(4)
+        T_c[:3, :3] = _upright(p.R, up)
+        T_c[:3, 3] = p.t
+        self._face = _Face(T_cam @ T_c)
+        m.seen = True
+        m.T_c = T_c
+        m.error_px = p.error_px
+        m.ambiguous = p.ambiguous
+        m.refined = refined is not None
+        return m
+
+    def _detect(self, gray: NDArray[np.uint8], predicted: Array | None) -> list[Array]:
+        """The pattern's detections: first in a window around where the tracked face is
+        predicted to be (the camera's motion is known), then, failing that, everywhere."""
+        marker = self.marker
+        if predicted is not None:
+            window = self._window(predicted, gray.shape)
+            if window is not None:
+                x0, y0, x1, y1 = window
+                found = [
+                    c + (x0, y0)
+                    for i, c in self.detector.detect_list(gray[y0:y1, x0:x1])
+                    if i == marker
+                ]
+                if found:
+                    return found
+        return [c for i, c in self.detector.detect_list(gray) if i == marker]
+
+    def _window(self, predicted: Array, shape: tuple[int, ...]) -> tuple[int, int, int, int] | None:
+        """Pixel box around the predicted face, grown by its size on every side (room for
+        the neighbouring faces and for prediction error); None if it is not in front."""
+        pts = self._face_corners @ predicted[:3, :3].T + predicted[:3, 3]
+        if np.any(pts[:, 2] <= 0.01):
+            return None
+        uv = self.camera.intrinsics.project(pts)
+        lo, hi = uv.min(axis=0), uv.max(axis=0)
+        grow = float(max(hi - lo)) * WINDOW_GROWTH + WINDOW_MIN_PX
+        h, w = shape[:2]
+        x0, y0 = int(max(0.0, lo[0] - grow)), int(max(0.0, lo[1] - grow))
+        x1, y1 = int(min(w, hi[0] + grow)), int(min(h, hi[1] + grow))
+        if x1 - x0 < 16 or y1 - y0 < 16:
+            return None
+        return x0, y0, x1, y1
+
+
+def _upright(R: Array, up: Array) -> Array:
+    """R turned about its own z by the quarter turn that brings its y nearest `up`."""
+    best, score = R, -2.0
+    for Q in _QUARTER:
+        Rq = R @ Q
+        s = float(Rq[:, 1] @ up)
+        if s > score:
+            best, score = Rq, s
+    return best
+
+
+def _quarter_turn_distance(R: Array, R_ref: Array) -> float:
+    """Rotation angle from R_ref to R, minimised over R's in-plane quarter turns (a square
+    marker's pose is defined up to them before `_upright` fixes one)."""
+    return min(rotation_angle(R @ Q, R_ref) for Q in _QUARTER)
