@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import re
 import threading
+import unicodedata
 from functools import cache
 
 from lark import Lark, Token, Transformer
@@ -84,6 +85,8 @@ def parse(source: str, path: str = "<input>") -> ast.Program:
         if not diagnostics:
             return ast.Program(path=path, source=source, body=body)
         break
+    # Recovery can find a later error first (an unclosed block shows at the end).
+    diagnostics.sort(key=lambda d: (d.span.line, d.span.col))
     raise MatrolError(diagnostics, source)
 
 
@@ -724,7 +727,29 @@ def _string_value(text: str) -> str:
     quote, inner = text[0], text[1:-1]
     if quote == "'":
         return inner.replace("''", "'")
-    return bytes(inner, "utf-8").decode("unicode_escape") if "\\" in inner else inner
+    return _BACKSLASH.sub(_unescape, inner) if "\\" in inner else inner
+
+
+# Python's escapes in "..." strings. An unknown or malformed one stays as written, as
+# Python keeps `\q`: decoding with "unicode_escape" raised on `\x` and garbled `é`.
+_BACKSLASH = re.compile(r"\\(?:x[0-9A-Fa-f]{2}|u[0-9A-Fa-f]{4}|U[0-9A-Fa-f]{8}|N\{[^}]*\}|.)", re.S)
+_SIMPLE_ESCAPES = {
+    "n": "\n", "t": "\t", "r": "\r", "0": "\0", "a": "\a", "b": "\b", "f": "\f", "v": "\v",
+    "\\": "\\", '"': '"', "'": "'",
+}  # fmt: skip
+
+
+def _unescape(m: re.Match) -> str:
+    text = m.group()
+    kind = text[1]
+    if len(text) == 2:
+        return _SIMPLE_ESCAPES.get(kind, text)
+    try:
+        if kind == "N":
+            return unicodedata.lookup(text[3:-1])
+        return chr(int(text[2:], 16))
+    except (KeyError, ValueError):  # no such character name, or beyond U+10FFFF
+        return text
 
 
 def _merge_escapes(stmts: list) -> list[ast.Stmt]:
@@ -755,7 +780,7 @@ def _dedent_escape(stmt: ast.Escape) -> None:
     """Keep the block's relative indentation: strip what all its lines share."""
     lines = stmt.lines
     # Each line was lstripped on its own; recover indentation from the recorded columns.
-    base = min(line.col for line in lines if line.code)
+    base = min((line.col for line in lines if line.code), default=0)  # `!` lines may be empty
     for line in lines:
         if line.code:
             indent = line.col - base

@@ -282,6 +282,12 @@ def test_consecutive_escape_lines_form_one_block_with_relative_indentation():
     assert other.code == "c = 3"
 
 
+def test_a_block_of_empty_escape_lines():
+    # Used to crash: min() of no indentation in _dedent_escape.
+    s = stmt("!\n!   % only a comment\n")
+    assert s.code == "\n" and [line.line for line in s.lines] == [1, 2]
+
+
 def test_indented_escape_inside_a_block():
     s = stmt("REPEAT\n     ! x = 1\nUNTIL x\n")
     assert s.body[0].lines == [ast.EscapeLine("x = 1", 2, 8)]
@@ -523,8 +529,10 @@ def test_unbalanced_blocks(source, message, line):
 
 
 def test_a_missing_closer_is_named_in_words():
-    d = first_error("IF x THEN\n  y = 1\nELSE\n  y = 2\nELSE\n")
-    assert (d.span.line, d.label) == (5, "expected ENDIF or END IF")
+    diags = errors("IF x THEN\n  y = 1\nELSE\n  y = 2\nELSE\n")
+    assert [(d.span.line, d.label) for d in diags if d.span.line == 5] == [
+        (5, "expected ENDIF or END IF")
+    ]
 
 
 def test_if_without_then_hints_at_then():
@@ -564,6 +572,15 @@ def test_unexpected_character_and_token_in_words():
 def test_every_bad_line_is_reported():
     diags = errors("MOVE )\nx = 1\nGOTO\ny = (\n")
     assert [d.span.line for d in diags] == [1, 3, 4]
+
+
+def test_syntax_errors_come_in_source_order():
+    # The bad line is found first, the REPEAT left open only after it is blanked.
+    diags = errors("x = 1\nREPEAT\n  y = 2\n  (a) b\n")
+    assert [(d.span.line, d.message) for d in diags] == [
+        (2, "REPEAT is never closed by UNTIL"),
+        (4, "unexpected '('"),
+    ]
 
 
 def test_deep_nesting_is_a_syntax_error_not_a_crash():
