@@ -22,7 +22,7 @@ from matrol.motion.rotations import (
     rpy_to_quat,
     zyz_to_quat,
 )
-from matrol.runtime.values import OPERATORS
+from matrol.runtime.values import OPERATORS, check_size
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -101,7 +101,7 @@ def _zyz(frame) -> np.ndarray:
     return np.array(matrix_to_zyz(quat_to_matrix(np.asarray(frame, float)[3:7])))
 
 
-def _filled(value: float):
+def _filled(value: float, name: str):
     """Matlab's zeros/ones: (n) a vector of n (matrol's reading), (m, n) or ([m n]) an
     m-by-n matrix, a vector when m or n is 1 (MatRoL does not tell rows from columns)."""
 
@@ -109,6 +109,8 @@ def _filled(value: float):
         shape = [int(d) for d in np.ravel(np.asarray(dims, dtype=float))]
         if len(shape) == 2 and 1 in shape:
             shape = [shape[0] * shape[1]]
+        size = float(np.prod(np.maximum(shape, 0), dtype=float))
+        check_size(size, f"{name}({', '.join(map(str, shape))})")
         return np.full(shape, value)
 
     return make
@@ -155,8 +157,8 @@ BUILTINS: dict[str, object] = {
     "norm": np.linalg.norm,
     "cross": np.cross,
     "dot": np.dot,
-    "zeros": _filled(0.0),
-    "ones": _filled(1.0),
+    "zeros": _filled(0.0, "zeros"),
+    "ones": _filled(1.0, "ones"),
     "eye": np.eye,
     "numel": _numel,
     "length": _length,

@@ -26,6 +26,16 @@ class MatrolTypeError(TypeError):
     """A value of the wrong kind for an operation (reported as a MatRoL runtime error)."""
 
 
+MAX_ELEMENTS = 10_000_000
+"""Most elements a range or zeros/ones may make (80 MB): `1:1e9` would take 8 GB and
+seconds inside one tick, out of reach of --max-time and Ctrl-C."""
+
+
+def check_size(n: float, what: str) -> None:
+    if n > MAX_ELEMENTS:
+        raise MatrolTypeError(f"{what} would have {n:.3g} elements, more than {MAX_ELEMENTS:,}")
+
+
 def truth(value: object) -> bool:
     if isinstance(value, np.ndarray):
         return bool(value.size) and bool(np.all(value))
@@ -186,7 +196,9 @@ def colon(start: object, step: object, stop: object) -> np.ndarray:
     a, s, b = float(start), float(step), float(stop)
     if s == 0 or (b - a) / s < 0:
         return np.zeros(0)
-    n = int(np.floor((b - a) / s + 1e-10)) + 1
+    count = np.floor((b - a) / s + 1e-10) + 1
+    check_size(count, f"the range {a:g}:{s:g}:{b:g}")
+    n = int(count)
     values = a + s * np.arange(n)
     if all(float(x).is_integer() for x in (a, s)):
         return values.astype(int)

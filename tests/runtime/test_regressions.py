@@ -210,3 +210,28 @@ def test_declaring_a_global_keeps_the_value_another_program_gave_it():
         sched.tick()
     assert second.interpreter.ns["z"] == 42
     assert first.interpreter.ns["y"] == 42
+
+
+@pytest.mark.parametrize(
+    ("source", "message"),
+    [
+        ("FOR i = 1:1e9\n  x = i\nNEXT i\n", "the range 1:1:1e+09 would have 1e+09 elements"),
+        ("x = zeros(1e9)\n", "zeros(1000000000) would have 1e+09 elements"),
+        ("x = ones(1e5, 1e5)\n", "ones(100000, 100000) would have 1e+10 elements"),
+    ],
+)
+def test_huge_ranges_and_arrays_are_refused_not_allocated(source, message):
+    """`FOR i = 1:1e9` built an 8 GB array inside one tick: seconds (or the machine's
+    memory) out of reach of --max-time and Ctrl-C. Ranges and zeros/ones are limited
+    to 10 million elements, beyond which they are a runtime error."""
+    run = _run(source)
+    assert run.execute() == "error"
+    assert run.error.code == "R001" and run.error.message.startswith(message)
+    assert run.wall_time < 2.0
+
+
+def test_ranges_up_to_the_limit_still_work():
+    """A large but sane range is made as before."""
+    run = _run("x = 1:100000\nn = numel(x)\ns = x(100000)\n")
+    assert run.execute() == "ok"
+    assert (run.namespace["n"], run.namespace["s"]) == (100000, 100000)
