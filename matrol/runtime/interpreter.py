@@ -346,7 +346,7 @@ class Interpreter:
             return None
         if kind == "index_assign":
             if op.a not in self.ns:
-                raise NameError(f"name '{op.a}' is not defined")
+                raise NameError(f"name '{op.a}' is not defined", name=op.a)
             indices = tuple(self._eval(i) for i in op.b)
             self.ns[op.a] = assign_index(self.ns[op.a], indices, self._eval(op.c))
             return None

@@ -235,3 +235,12 @@ def test_ranges_up_to_the_limit_still_work():
     run = _run("x = 1:100000\nn = numel(x)\ns = x(100000)\n")
     assert run.execute() == "ok"
     assert (run.namespace["n"], run.namespace["s"]) == (100000, 100000)
+
+
+def test_indexed_assignment_to_an_undefined_name_says_undefined_variable():
+    """`x(2) = 1` with no x said "name 'x' is not defined" (Python's words) where every
+    other use of an undefined name says "undefined variable 'x'"."""
+    run = _run("a = 1\nx(2) = 1\n")
+    assert run.execute() == "error"
+    assert run.error.message == "undefined variable 'x'"
+    assert (run.error.span.line, run.error.span.col) == (2, 1)
