@@ -37,6 +37,10 @@ class RunOptions:
     log_path: Path | None = None
     log_every: int = 1
     seed: int | None = None
+    camera_rate: float = 30.0
+    """Wrist-camera frame rate, Hz (--camera-rate)."""
+    camera_noise: float = 1.0
+    """Wrist-camera blur and noise level, 0 for perfect images (--camera-noise)."""
 
 
 class Run:
@@ -53,6 +57,12 @@ class Run:
             self.namespace[name] = value
             self.interpreter.global_names.append(name)
         self.scheduler = Scheduler([Task(self.interpreter, self.arm)])
+        # Vision: the wrist camera's tracker and the atks/vsm_Rot builtins. None, at no
+        # per-tick cost, when the backend has no camera (matrol.vision.session).
+        from matrol.vision.session import attach
+
+        opts = self.options
+        self.vision = attach(self, opts.camera_rate, opts.camera_noise)
         self.status = "pending"
         self.error: Diagnostic | None = None
         self.error_kind: str | None = None
@@ -163,6 +173,9 @@ class Run:
                 "max_joint_speed_ratio": arm.max_joint_speed_ratio,
             },
         }
+        if self.vision is not None:
+            report["servo"] = self.vision.report()
+            report["camera"] = self.vision.camera_stats()
         for key, value in backend.report_fields().items():
             if isinstance(value, dict) and isinstance(report.get(key), dict):
                 report[key].update(value)
