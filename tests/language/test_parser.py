@@ -439,8 +439,10 @@ def test_precedence_and_associativity():
     assert e.op == "or" and e.left.op == "and"
     e = expr("a || b && c")
     assert e.op == "or" and e.right.op == "and"
-    e = expr("~a == b")  # this grammar: NOT binds looser than comparison
-    assert e.op == "not" and e.operand.op == "=="
+    e = expr("~a == b")  # as Matlab: unary ~ binds tighter than comparison
+    assert e.op == "==" and e.left.op == "not"
+    e = expr("2^3^2")  # as Matlab: ^ is left associative
+    assert e.op == "^" and e.left.op == "^"
     e = expr("a < b + 1")
     assert e.op == "<" and e.right.op == "+"
     e = expr("(1 + 2) * 3")
