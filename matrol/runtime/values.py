@@ -246,9 +246,11 @@ def index(value: object, args: tuple) -> object:
 
 
 def call(func: object, args: tuple) -> object:
-    """`f(a, b)`: a call when f is callable, else 1-based indexing."""
+    """`f(a, b)`: a call when f is callable, else 1-based indexing. numpy's floating-point
+    warnings are silenced as for the operators: sqrt(-1) is NaN, log(0) is -Inf."""
     if callable(func):
-        return func(*args)
+        with np.errstate(all="ignore"):
+            return func(*args)
     return index(func, args)
 
 

@@ -7,6 +7,7 @@ from the language side (tests/conformance/programs).
 from __future__ import annotations
 
 import functools
+import warnings
 
 import numpy as np
 import pytest
@@ -244,3 +245,14 @@ def test_indexed_assignment_to_an_undefined_name_says_undefined_variable():
     assert run.execute() == "error"
     assert run.error.message == "undefined variable 'x'"
     assert (run.error.span.line, run.error.span.col) == (2, 1)
+
+
+def test_builtin_calls_do_not_print_numpy_warnings():
+    """sqrt(-1), log(0) and mod(1, 0) printed numpy RuntimeWarnings pointing into
+    matrol/runtime/values.py on the console of a run; the operators were silenced
+    already, calls now are too (the values are NaN and -Inf as before)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        run = _run("a = sqrt(-1)\nb = log(0)\nc = mod(1, 0)\n")
+        assert run.execute() == "ok", run.error
+    assert np.isnan(run.namespace["a"]) and run.namespace["b"] == -np.inf
