@@ -1,8 +1,9 @@
 """Static checks on a MatRoL program, without running it.
 
 `lint(program)` returns diagnostics sorted by (line, col); `lint_source(source, path)`
-first parses, so syntax errors come back as diagnostics too: it never raises for bad
-MatRoL. The checks and their codes (diagnostics.CODES):
+first parses (with the INCLUDEd files, as matrol.language.loader splices them), so
+syntax errors come back as diagnostics too: it never raises for bad MatRoL. The checks
+and their codes (diagnostics.CODES):
 
 - labels: GOSUB/GOTO to an undefined label (E101), a duplicate LABEL (E102);
 - control flow, on a graph with one node per statement (below): RETURN reachable from
@@ -21,9 +22,12 @@ Control flow. Each statement is a node, plus one node per REPEAT for its UNTIL t
 Edges: to the next statement (fall), GOTO to its label (jump), GOSUB both to the next
 statement (it comes back) and to its label (call), FOR and UNTIL back to the loop
 start; RETURN, STOP and END have none. The main program is what the first statement
-reaches without following calls; a subroutine is what a GOSUB target reaches. Code
-reached from neither the entry nor any label that a GOSUB or GOTO names is
-unreachable; an END is exempt (the BASIC end-of-listing mark).
+reaches without following calls; a subroutine is what a procedure's label reaches (a
+GOSUB target, or a label that neither the main program nor a GOTO reaches: a library
+file's procedures are called from the file that INCLUDEs it). Falling into another
+procedure's label is W201; falling into a GOTO's label (a loop inside a subroutine) is
+not. Code reached from neither the entry nor any label is unreachable; an END is
+exempt (the BASIC end-of-listing mark).
 
 Frames (E104) are checked along that flow: a use is an error when no path from the
 entry (following calls, and from every RETURN back to every GOSUB) passes a FRAME
@@ -46,7 +50,7 @@ import numpy as np
 
 from matrol.language import ast
 from matrol.language.diagnostics import Diagnostic, MatrolError, error, warning
-from matrol.language.parser import parse
+from matrol.language.loader import load_program
 from matrol.motion.pose import as_pose, offset_base, offset_tool, quat_norm_error
 
 TRAJECTORY_MODES = ("cartesian", "joint", "trapezoid", "quintic", "minjerk")
@@ -65,12 +69,17 @@ _EXIT = -1
 def lint_source(
     source: str, path: str = "<input>", *, check_reach: bool = True
 ) -> list[Diagnostic]:
-    """Parse and lint `source`; syntax errors are returned as diagnostics."""
+    """Lint the file `path` whose text is `source`, with the procedures it INCLUDEs.
+
+    Syntax errors and missing INCLUDEs are returned as diagnostics. The INCLUDEd code
+    is what defines the labels and frames a program uses from a library, so it is
+    linted along; only `path`'s own diagnostics are returned (lint a library by itself).
+    """
     try:
-        program = parse(source, path)
+        program = load_program(path, source)
     except MatrolError as exc:
         return _sorted(exc.diagnostics)
-    return lint(program, check_reach=check_reach)
+    return [d for d in lint(program, check_reach=check_reach) if d.span.path == path]
 
 
 def lint(program: ast.Program, *, check_reach: bool = True) -> list[Diagnostic]:
@@ -255,10 +264,13 @@ _TERMINATORS = {ast.StopStmt: "STOP", ast.EndStmt: "END", ast.Goto: "GOTO", ast.
 
 def _check_flow(flow: _Flow, diags: list[Diagnostic]) -> None:
     main = flow.reach([flow.entry], follow_calls=False)
-    subs = flow.reach(flow.referenced_labels((ast.Gosub,)), follow_calls=True)
-    anywhere = flow.reach(
-        [flow.entry, *flow.referenced_labels((ast.Gosub, ast.Goto))], follow_calls=True
-    )
+    labels = sorted(set(flow.labels.values()))
+    jumped_to = set(flow.referenced_labels((ast.Goto,)))
+    # A procedure: a GOSUB target, or a label that neither the main program nor a GOTO
+    # reaches (a library's procedures are called from the file that INCLUDEs it).
+    procedures = set(flow.referenced_labels((ast.Gosub,)))
+    procedures |= {n for n in labels if n not in main and n not in jumped_to}
+    subs = flow.reach(sorted(procedures), follow_calls=True)
     for n in main:
         if n < flow.n_stmts and isinstance(flow.stmts[n], ast.Return):
             diags.append(
@@ -273,23 +285,26 @@ def _check_flow(flow: _Flow, diags: list[Diagnostic]) -> None:
     warned: set[int] = set()
     for n in subs:
         for t, kind in flow.succ[n]:
-            if kind != _FALL or t < 0 or t in warned or t >= flow.n_stmts:
+            # Into another procedure; a loop label inside one (a GOTO target) is fine.
+            if kind != _FALL or t not in procedures or t in warned:
                 continue
+            warned.add(t)
+            entry = flow.stmts[_root(subs, n)]
+            sub = entry.name if isinstance(entry, ast.Label) else "?"
             label = flow.stmts[t]
-            if isinstance(label, ast.Label):
-                warned.add(t)
-                name = flow.stmts[_root(subs, n)]
-                sub = name.name if isinstance(name, ast.Label) else "?"
-                diags.append(
-                    warning(
-                        "W201",
-                        f"subroutine '{sub}' falls through into LABEL {label.name}",
-                        label.span,
-                        "reached without RETURN",
-                        f"end '{sub}' with RETURN (or GOTO, STOP, END) before this label",
-                    )
+            assert isinstance(label, ast.Label)
+            diags.append(
+                warning(
+                    "W201",
+                    f"subroutine '{sub}' falls through into LABEL {label.name}",
+                    label.span,
+                    "reached without RETURN",
+                    f"end '{sub}' with RETURN (or GOTO, STOP, END) before this label",
                 )
-    _check_unreachable(flow, anywhere, diags)
+            )
+    # Every label is an entry point: a GOSUB or GOTO here, or the file that INCLUDEs
+    # this one, can go there.
+    _check_unreachable(flow, flow.reach([flow.entry, *labels], follow_calls=True), diags)
 
 
 def _root(parent: dict[int, tuple[int, str] | None], n: int) -> int:
@@ -333,9 +348,7 @@ def _check_unreachable(flow: _Flow, reached: dict, diags: list[Diagnostic]) -> N
             continue
         in_dead_run = True
         prev = flow.stmts[i - 1] if i else None
-        if isinstance(stmt, ast.Label):
-            label = f"no GOSUB or GOTO names {stmt.name}"
-        elif type(prev) in _TERMINATORS:
+        if type(prev) in _TERMINATORS:
             label = f"after {_TERMINATORS[type(prev)]} at line {prev.span.line}"
         else:
             label = "no path leads here"

@@ -102,7 +102,7 @@ def test_subroutine_ends_that_do_not_fall_through(ending):
     assert [c for c in found(src) if c[0] == "W201"] == []
 
 
-def test_code_after_stop_is_unreachable_unless_it_is_a_named_label():
+def test_code_after_stop_is_unreachable_unless_it_starts_with_a_label():
     assert found("STOP\nx = 1\ny = 2\n") == [("W202", 2, 1)]  # one warning per run
     assert found("GOSUB s\nSTOP\nLABEL s\nRETURN\n") == []
 
@@ -115,9 +115,18 @@ def test_unreachable_after_each_terminator(terminator):
     assert d.label == f"after {terminator.split()[0]} at line 4"
 
 
-def test_a_label_nobody_names_is_unreachable_code():
-    d = only("STOP\nLABEL spare\nx = 1\nRETURN\n", "W202")
-    assert (d.span.line, d.label) == (2, "no GOSUB or GOTO names spare")
+def test_a_label_nobody_names_is_an_entry_point():
+    # A library's procedures: called from the file that INCLUDEs this one.
+    assert found("STOP\nLABEL spare\nx = 1\nRETURN\n") == []
+
+
+def test_library_procedure_falling_into_the_next():
+    assert found("STOP\nLABEL a\nx = 1\nLABEL b\nRETURN\n") == [("W201", 4, 1)]
+
+
+def test_a_loop_label_inside_a_subroutine_is_not_a_fall_through():
+    src = "GOSUB s\nSTOP\nLABEL s\nLABEL again\nx = x + 1\nIF x < 3 THEN GOTO again\nRETURN\n"
+    assert found(src) == []
 
 
 def test_unreachable_inside_a_block():
@@ -140,6 +149,22 @@ def test_included_procedures_behind_the_loaders_end(tmp_path):
     main = tmp_path / "main.mrl"
     main.write_text('INCLUDE "lib.mrl"\nGOSUB hello\nSTOP\n')
     assert lint(load_program(main), check_reach=False) == []
+
+
+def test_lint_source_uses_the_included_procedures_and_reports_on_its_file(tmp_path):
+    (tmp_path / "lib.mrl").write_text("STOP\nLABEL hello\nSPEED 7\nRETURN\n")
+    main = tmp_path / "main.mrl"
+    source = 'INCLUDE "lib.mrl"\nGOSUB hello\nGOSUB nope\nSTOP\n'
+    # hello comes from lib.mrl (no E101); lib.mrl's own SPEED 7 is reported when
+    # lib.mrl is linted, not here.
+    assert [(d.code, d.span.line) for d in lint_source(source, str(main))] == [("E101", 3)]
+    lib = tmp_path / "lib.mrl"
+    assert [(d.code, d.span.line) for d in lint_source(lib.read_text(), str(lib))] == [("E106", 3)]
+
+
+def test_a_missing_include_is_a_diagnostic(tmp_path):
+    d = only('INCLUDE "nowhere.mrl"\n', "E111")
+    assert (d.span.line, d.span.col) == (1, 1)
 
 
 # ---- frames ---------------------------------------------------------------------------
