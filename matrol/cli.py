@@ -85,6 +85,18 @@ def build_parser() -> argparse.ArgumentParser:
         "--max-time", type=float, default=None, metavar="S", help="simulated-time limit"
     )
     run.add_argument("--seed", type=int, default=None, help="scene seed (recorded in the report)")
+    run.add_argument(
+        "--camera-rate", type=float, default=30.0, metavar="HZ",
+        help="wrist-camera frame rate on the simulated clock (default 30, the paper's webcam)",
+    )  # fmt: skip
+    run.add_argument(
+        "--camera-noise", type=float, default=1.0, metavar="LEVEL",
+        help="wrist-camera blur and noise: 0 perfect images, 1 a cheap webcam (default)",
+    )  # fmt: skip
+    run.add_argument(
+        "--plot", type=Path, metavar="FILE.png",
+        help="plot the servo errors against time, the paper's Fig. 7 (needs matplotlib)",
+    )  # fmt: skip
     run.add_argument("--quiet", action="store_true", help="print nothing but errors")
     run.add_argument(
         "--trace", action="store_true", help="print each executed statement with its time"
@@ -258,6 +270,10 @@ def cmd_run(args) -> int:
         raise UsageError(f"--rate must be positive, got {args.rate:g}")
     if args.log_every < 1:
         raise UsageError(f"--log-every must be at least 1, got {args.log_every}")
+    if not args.camera_rate > 0:
+        raise UsageError(f"--camera-rate must be positive, got {args.camera_rate:g}")
+    if not args.camera_noise >= 0:
+        raise UsageError(f"--camera-noise must be >= 0, got {args.camera_noise:g}")
     try:
         source = read_source(args.file)
     except MatrolError as exc:
@@ -290,6 +306,8 @@ def cmd_run(args) -> int:
         log_path=args.log,
         log_every=args.log_every,
         seed=args.seed,
+        camera_rate=args.camera_rate,
+        camera_noise=args.camera_noise,
     )
     run = Run(program, backend, options)
     view = _run_view(run, args)
@@ -301,6 +319,8 @@ def cmd_run(args) -> int:
         backend.close()
     if args.report:
         args.report.write_text(json.dumps(run.report(), indent=2))
+    if args.plot:
+        _write_plot(run, args.plot)
     if run.error is not None:
         _print_diagnostics([run.error], source)
     if not args.quiet:
@@ -312,6 +332,25 @@ def cmd_run(args) -> int:
     if status == "interrupted":
         return EXIT_INTERRUPTED
     return EXIT_OK if status == "ok" else EXIT_PROGRAM
+
+
+def _write_plot(run, path: Path) -> None:
+    """--plot: the run's servo episodes as the paper's Fig. 7 (matplotlib loads only here)."""
+    if run.vision is None:
+        print(f"matrol run: --plot: the {run.backend.name} backend has no camera, "
+              "so there is no servo to plot", file=sys.stderr)  # fmt: skip
+        return
+    try:
+        from matrol.vision.plot import plot_episodes
+
+        plot_episodes(run.vision.episodes, path, title=f"{run.program.path}: visual servoing")
+    except ImportError:
+        print(
+            "matrol run: --plot needs matplotlib (a dependency of matrol: reinstall it)",
+            file=sys.stderr,
+        )
+    except OSError as exc:
+        raise UsageError(f"cannot write {path}: {exc.strerror or exc}") from None
 
 
 def _run_view(run, args):
