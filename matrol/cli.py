@@ -24,6 +24,8 @@ RUN_EXAMPLES = """examples:
   matrol run programs/visual_servo.mrl --sim
   matrol run prog.mrl --backend kinematic --report run.json --log run.csv --log-every 10
   matrol run prog.mrl --set word=MATROL --max-time 60
+  matrol run prog.mrl --seed 7 --cubes MATROL --report run.json
+  matrol run pick.mrl --scene placed --max-force 40
 """
 REPL_EXAMPLES = """examples:
   matrol repl --sim
@@ -68,7 +70,9 @@ def build_parser() -> argparse.ArgumentParser:
     target = run.add_mutually_exclusive_group()
     target.add_argument("--sim", action="store_true", help="run on the simulator (the default)")
     target.add_argument(
-        "--backend", choices=["kinematic"], help="robot backend (kinematic: ideal, no physics)"
+        "--backend",
+        choices=["kinematic", "mujoco"],
+        help="robot backend (mujoco: physics, the default; kinematic: ideal, no physics)",
     )
     run.add_argument("--report", type=Path, metavar="FILE.json", help="write a JSON run report")
     run.add_argument("--log", type=Path, metavar="FILE.csv", help="write one CSV row per tick")
@@ -97,6 +101,22 @@ def build_parser() -> argparse.ArgumentParser:
         "--plot", type=Path, metavar="FILE.png",
         help="plot the servo errors against time, the paper's Fig. 7 (needs matplotlib)",
     )  # fmt: skip
+    run.add_argument(
+        "--scene",
+        metavar="NAME",
+        help="mujoco scene: default (cube table, drop shelf, seeded cubes), placed (a low "
+        "bench, each cube at the program's FRAME cube_<LETTER>), empty (the arm alone)",
+    )
+    run.add_argument(
+        "--cubes", metavar="LETTERS", help="letter cubes in the scene, repeats allowed (ABC)"
+    )
+    run.add_argument(
+        "--max-force",
+        type=float,
+        metavar="N",
+        help="protective stop: wrist force limit in newtons (default 60)",
+    )
+    run.add_argument("--view", action="store_true", help="open MuJoCo's viewer (needs a display)")
     run.add_argument("--quiet", action="store_true", help="print nothing but errors")
     run.add_argument(
         "--trace", action="store_true", help="print each executed statement with its time"
@@ -188,26 +208,48 @@ def _dispatch(args) -> int:
 # --- output ----------------------------------------------------------------------------
 
 
-def _print_diagnostics(diagnostics, source: str | None, stream=None) -> None:
+def _print_diagnostics(diagnostics, source: str | None, stream=None, path=None) -> None:
     """rustc-style text; coloured by rich when the stream is a terminal. The stream is
     looked up when called (default sys.stderr), so a redirected stderr gets the text."""
     stream = sys.stderr if stream is None else stream
     if not diagnostics:
         return
-    text = "\n".join(d.render(source) for d in diagnostics)
+    sources = _SourcesByPath(diagnostics, source, path)
+    text = "\n".join(d.render(sources[d]) for d in diagnostics)
     if stream.isatty():
         from rich.console import Console
         from rich.text import Text
 
         console = Console(file=stream, highlight=False)
         for d in diagnostics:
-            block = Text(d.render(source))
+            block = Text(d.render(sources[d]))
             colour = "bold red" if d.is_error else "bold yellow"
             head = block.plain.split("\n", 1)[0]
             block.stylize(colour, 0, len(head))
             console.print(block)
     else:
         print(text, file=stream)
+
+
+class _SourcesByPath:
+    """The text each diagnostic points into: the given source for its own file, the file
+    itself for an included one (so the caret line is the right line)."""
+
+    def __init__(self, diagnostics, source: str | None, path: str | None) -> None:
+        self._source = source
+        self._main = path or (diagnostics[0].span.path if diagnostics else None)
+        self._cache: dict[str, str | None] = {}
+
+    def __getitem__(self, diagnostic) -> str | None:
+        path = diagnostic.span.path
+        if path == self._main or path.startswith("<"):
+            return self._source
+        if path not in self._cache:
+            try:
+                self._cache[path] = Path(path).read_text(encoding="utf-8")
+            except (OSError, UnicodeDecodeError):
+                self._cache[path] = None
+        return self._cache[path]
 
 
 # --- lint ------------------------------------------------------------------------------
@@ -261,6 +303,52 @@ def parse_assignment(text: str) -> tuple[str, object]:
     return name, value
 
 
+def stated_cube_poses(program) -> dict:
+    """Scene "placed": {cube key: pose} from the program's top-level `FRAME cube_KEY = ...`
+    (a constant [x y z qw qx qy qz] or 4x4: the cube centre and orientation)."""
+    from matrol.language import ast
+    from matrol.motion.pose import as_pose
+    from matrol.runtime.compiler import compile_expr
+    from matrol.runtime.values import OPERATORS
+
+    poses = {}
+    for stmt in program.body:
+        if not (isinstance(stmt, ast.FrameDef) and str(stmt.key).startswith("cube_")):
+            continue
+        key = str(stmt.key)[len("cube_") :]
+        try:
+            poses[key] = as_pose(eval(compile_expr(stmt.value), dict(OPERATORS)))  # noqa: S307
+        except Exception:  # noqa: BLE001 - any failure means "not a constant pose"
+            raise UsageError(
+                f"line {stmt.span.line}: FRAME {stmt.key} must be a constant pose "
+                "[x y z qw qx qy qz] for scene 'placed'"
+            ) from None
+    if not poses:
+        raise UsageError(
+            "scene 'placed' puts each cube at a FRAME cube_<LETTER> = [x y z qw qx qy qz] "
+            "of the program, and this program has none"
+        )
+    return poses
+
+
+def backend_options(args, backend: str, program) -> dict:
+    """create_backend options from --scene, --seed, --cubes, --max-force and --view."""
+    given = {"scene": args.scene, "cubes": args.cubes, "max_force": args.max_force}
+    if backend != "mujoco":
+        flags = [f"--{k.replace('_', '-')}" for k, v in given.items() if v is not None]
+        if args.view:
+            flags.append("--view")
+        if flags:
+            raise UsageError(f"{', '.join(flags)}: only the mujoco backend has a scene")
+        return {}
+    options = {k: v for k, v in given.items() if v is not None}
+    options["seed"] = args.seed
+    options["view"] = args.view
+    if args.scene == "placed":
+        options["poses"] = stated_cube_poses(program)
+    return options
+
+
 def cmd_run(args) -> int:
     from matrol.language.diagnostics import MatrolError
     from matrol.language.loader import load_program, read_source
@@ -288,7 +376,7 @@ def cmd_run(args) -> int:
 
     diagnostics = lint(program)
     if not args.quiet or any(d.is_error for d in diagnostics):
-        _print_diagnostics(diagnostics, source)
+        _print_diagnostics(diagnostics, source, path=str(args.file))
     if any(d.is_error for d in diagnostics):
         return EXIT_PROGRAM
 
@@ -297,7 +385,9 @@ def cmd_run(args) -> int:
 
     backend_name = args.backend or DEFAULT_SIMULATOR
     try:
-        backend = create_backend(backend_name, rate_hz=args.rate)
+        backend = create_backend(
+            backend_name, rate_hz=args.rate, **backend_options(args, backend_name, program)
+        )
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     options = RunOptions(
@@ -322,7 +412,7 @@ def cmd_run(args) -> int:
     if args.plot:
         _write_plot(run, args.plot)
     if run.error is not None:
-        _print_diagnostics([run.error], source)
+        _print_diagnostics([run.error], source, path=str(args.file))
     if not args.quiet:
         print(
             f"{args.file}: {status} after {run.backend.time:.3f} s simulated "
