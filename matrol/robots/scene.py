@@ -1,0 +1,520 @@
+r"""The simulated work cell, generated from parameters: arm, gripper, sensor, camera, cubes.
+
+`build_scene` loads models/pa10.xml into a mujoco.MjSpec unchanged (the arm's joints,
+contact excludes, keyframe and robot parameters are not copied anywhere) and adds to it:
+
+- at the arm's `flange` site, the tool: a wrist force/torque sensor body, a palm, the
+  wrist camera on a bracket and two parallel fingers on slide joints, driven together by
+  one force-limited servo. The pads are centred on the arm's `tcp` site, so the TCP is the
+  grasp centre; the tool length is read from pa10.xml, never restated;
+- the furniture of the scene and its letter cubes (5 cm, a marker on every face):
+  "default": a cube table in front, seeded random non-overlapping cubes on it, and a
+  drop shelf behind the robot; "placed": a low bench, each cube at a stated pose (blind
+  picks in tests and labs); "empty": the arm alone, as on the kinematic backend.
+
+The arm's velocity servos become integrating ones (`_integrating_servos`), and the scene
+sets the physics options itself (step, integrator, friction cone, sleeping).
+
+Default scene geometry (base frame = world, z up, m). The listing's FRAME 1 =
+[0 0 1.1 | 0.707 0 0.707 0] turns the tool z axis to +x, horizontal, 1.1 m up; the camera
+looks along it from 45 mm above, so the cubes lie ahead and below: table top 0.95, cube
+centres in x 0.45..0.68, |y| <= 0.18, 11 to 21 deg below the camera axis (half the
+vertical field of view is 25 deg) and within 21 deg of it sideways. The arm starts at
+FRAME 1 (READY_Q): the model's home posture, tool forward and down at x 0.58, z 0.71,
+lies inside the space the cube table needs. FRAME 2 = [-0.393 0 0.85 | same] releases
+the held cube behind the robot with its centre 0.85 m up: the drop shelf's top is
+0.85 - 0.025 = 0.825, and it is narrow (x -0.44..-0.37) so that the flange behind the
+cube at FRAME 2, and the forearm at FRAME 1, clear it. docs/scene.md has the reasoning,
+and what the listing's move to FRAME 2 does to this shelf.
+
+Tool frame (the flange frame: z = approach axis toward the object; x, y as link7): the
+fingers close along y; the camera sits 45 mm to tool -x of the axis ("above" the fingers
+at FRAME 1, where tool -x is world up) and looks along +z.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from matrol.resources import model_path
+from matrol.robots import markers
+
+Array = NDArray[np.float64]
+
+SCENES = ("default", "placed", "empty")
+"""default: random cubes on the table; placed: cubes at stated poses; empty: the arm alone."""
+DEFAULT_CUBES = "ABC"
+
+PHYSICS_DT_MAX = 0.001
+"""Longest physics step, s: the control period is split into substeps no longer."""
+SERVO_TAU = 0.01
+"""s: the joint servos' velocity time constant kv / kp (integrating servos, below)."""
+
+# --- the cell -------------------------------------------------------------------------
+
+CUBE_SIZE = 0.05
+CUBE_DENSITY = 600.0  # kg/m^3, wood: 75 g a cube
+CUBE_TABLE_TOP = 0.95
+CUBE_TABLE_X = (0.38, 0.92)  # near and far edges
+CUBE_TABLE_Y = 0.35  # half width
+CUBE_REGION_X = (0.45, 0.68)  # cube centres are drawn here
+CUBE_REGION_Y = 0.18
+CUBE_MIN_DISTANCE = 0.10
+"""Centre to centre, m: an open finger (59 mm from the grasped cube's centre) clears a
+neighbour's corner (35 mm from its centre)."""
+PLACEMENT_TRIES = 2000
+DROP_X = (-0.44, -0.37)
+DROP_Y = 0.25
+DROP_TOP = 0.825
+READY_Q = (0.0, -0.850423, 0.0, 1.068512, 0.0, 1.352676, 0.0)
+"""Start posture of the furnished scenes: the TCP at the listing's FRAME 1, as the
+kinematic controller reaches it from the model's home. The home itself (tool forward and
+down, TCP at x 0.58, z 0.71) lies where the cube table has to be."""
+BENCH_TOP = 0.30
+"""Scene "placed": a low work table, so that the tool can reach cubes from above."""
+BENCH_X = (0.30, 0.90)
+BENCH_Y = 0.40
+TABLE_THICKNESS = 0.03
+LEG_INSET = 0.03
+FRICTION_SURFACE = 0.6  # wood on wood, tables and cubes
+
+# --- the tool (flange frame) -------------------------------------------------------------
+
+SENSOR_RADIUS, SENSOR_LENGTH, SENSOR_MASS = 0.045, 0.03, 0.25
+PALM_HALF = (0.02, 0.06, 0.02)
+PALM_MASS = 0.35
+CAMERA_OFFSET_X = -0.045
+"""The camera's distance from the tool axis along tool x (negative: the -x side)."""
+CAMERA_HOUSING_HALF = (0.012, 0.016, 0.012)
+CAMERA_MASS = 0.05
+CAMERA_FOVY_DEG = 50.0
+CAMERA_WIDTH, CAMERA_HEIGHT = 640, 480
+FINGER_OPEN_GAP = 0.09
+"""Distance between the pads when open: a 5 cm cube with 2 cm to spare each side."""
+FINGER_TRAVEL = 0.044
+"""Each finger's stroke; at full closure the pads are 2 mm apart."""
+PAD_HALF = (0.012, 0.003, 0.02)
+"""Pad half sizes: 24 mm wide (tool x), 6 mm thick, 40 mm long along the tool axis."""
+PLATE_HALF_XY = (0.012, 0.004)
+FINGER_TIP_BEYOND_TCP = 0.02
+FINGER_MASS = 0.08
+FRICTION_PAD = 1.2  # rubber pads
+PAD_TIMECONST = 0.002
+"""s, the pad contacts' solref time constant (the least MuJoCo allows at a 1 ms step).
+The default 0.02 makes a held 75 g cube sit on a tangential spring of about
+m / 0.02^2 = 190 N/m: 5 mm of give at 1 N of inertia. Pads have contact priority, so
+their friction and stiffness, not the cube's, govern a grasp."""
+GRIP_FORCE = 30.0
+"""N, the squeeze of each pad when closed on an object (the drive's force limit)."""
+GRIP_KP = 3000.0
+"""N/m on the total closure (saturates at GRIP_FORCE 1 cm before the closed position)."""
+FINGER_DAMPING = 300.0
+"""N s/m per finger joint: closing speed about GRIP_FORCE / 300 = 0.1 m/s a finger."""
+EQUALITY_TIMECONST = 0.002
+"""s, the finger coupling's constraint time constant: stiff, so the fingers stay even."""
+
+WRIST_BODY = "wrist_ft"
+FT_SITE = "ft"
+ACCEL_SITE = "tool_com"
+CAMERA = "wrist_camera"
+FINGER_JOINTS = ("finger_left", "finger_right")
+FINGER_BODIES = ("finger_body_left", "finger_body_right")
+GRIPPER_ACTUATOR = "gripper"
+FORCE_SENSOR, TORQUE_SENSOR, ACCEL_SENSOR = "wrist_force", "wrist_torque", "tool_accel"
+
+
+@dataclass(frozen=True)
+class Cube:
+    key: str
+    """Report name: the letter, with _2, _3, ... for repeats (A, B, A_2)."""
+    letter: str
+    pose: Array
+    """Initial pose [x y z qw qx qy qz] of the centre."""
+
+
+@dataclass
+class Scene:
+    """A compiled cell: the MuJoCo model plus what was asked for and where things are."""
+
+    name: str
+    seed: int | None
+    letters: str
+    cubes: list[Cube]
+    model: object  # mujoco.MjModel (typed loosely: mujoco is imported lazily)
+    tool_mass: float
+    tool_com: Array
+    """Tool centre of mass in the ft site frame (fingers move symmetrically: it is fixed)."""
+    tcp_in_ft: Array
+    """TCP position in the ft site frame."""
+    start_q: Array | None = None
+    """Joint positions the arm starts at (None: the model's home)."""
+    camera_in_tool: Array = field(default_factory=lambda: np.eye(4))
+    """4x4 pose of the OpenCV camera frame (x right, y down, z forward) in the TCP frame."""
+
+    def parameters(self) -> dict:
+        """The report's "scene" entry."""
+        return {
+            "name": self.name,
+            "seed": self.seed,
+            "cubes": self.letters,
+            "table_height": {"default": CUBE_TABLE_TOP, "placed": BENCH_TOP}.get(self.name),
+            "drop_height": DROP_TOP if self.name == "default" else None,
+            "cube_size": CUBE_SIZE,
+        }
+
+
+def cube_keys(letters: str) -> list[str]:
+    """Report keys for a cube list: the letter, then A_2, A_3, ... for repeats."""
+    seen: dict[str, int] = {}
+    keys = []
+    for c in letters:
+        seen[c] = seen.get(c, 0) + 1
+        keys.append(c if seen[c] == 1 else f"{c}_{seen[c]}")
+    return keys
+
+
+def normalise_letters(cubes: str) -> str:
+    """Upper-case cube letters; ValueError naming the first one without a marker."""
+    letters = cubes.replace(",", "").replace(" ", "").upper()
+    for c in letters:
+        markers.marker_id(c)
+    return letters
+
+
+def yaw_quat(yaw: float) -> Array:
+    """The quaternion [w x y z] of a turn by `yaw` rad about the base z axis."""
+    return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+
+
+def random_cubes(letters: str, seed: int) -> list[Cube]:
+    """Cubes at seeded random, non-overlapping positions and yaws on the cube table.
+
+    Dart throwing: each centre is drawn uniformly in CUBE_REGION_* and kept if it is at
+    least CUBE_MIN_DISTANCE from those already placed. ValueError if there is no room."""
+    rng = np.random.default_rng(seed)
+    z = CUBE_TABLE_TOP + CUBE_SIZE / 2
+    placed: list[Array] = []
+    cubes = []
+    for key, letter in zip(cube_keys(letters), letters, strict=True):
+        for _ in range(PLACEMENT_TRIES):
+            xy = np.array([rng.uniform(*CUBE_REGION_X), rng.uniform(-CUBE_REGION_Y, CUBE_REGION_Y)])
+            if all(np.hypot(*(xy - p)) >= CUBE_MIN_DISTANCE for p in placed):
+                break
+        else:
+            raise ValueError(
+                f"no room for {len(letters)} cubes on the table with seed {seed} "
+                f"(placed {len(placed)}); use fewer cubes or another seed"
+            )
+        placed.append(xy)
+        yaw = rng.uniform(-math.pi, math.pi)
+        cubes.append(Cube(key, letter, np.concatenate((xy, [z], yaw_quat(yaw)))))
+    return cubes
+
+
+def placed_cubes(letters: str, poses: Mapping[str, ArrayLike]) -> list[Cube]:
+    """Cubes at stated poses {key: [x y z qw qx qy qz]} (keys as cube_keys gives them)."""
+    cubes = []
+    for key, letter in zip(cube_keys(letters), letters, strict=True):
+        if key not in poses:
+            raise ValueError(f"scene 'placed' needs a pose for cube {key}")
+        pose = np.asarray(poses[key], dtype=float).ravel()
+        if pose.shape == (3,):
+            pose = np.concatenate((pose, [1.0, 0.0, 0.0, 0.0]))
+        if pose.shape != (7,) or not np.all(np.isfinite(pose)):
+            raise ValueError(f"cube {key}: a pose is [x y z qw qx qy qz], got {pose.tolist()}")
+        norm = np.linalg.norm(pose[3:])
+        if norm < 1e-9:
+            raise ValueError(f"cube {key}: the quaternion is zero")
+        pose[3:] /= norm
+        cubes.append(Cube(key, letter, pose))
+    extra = sorted(set(poses) - set(cube_keys(letters)))
+    if extra:
+        raise ValueError(f"scene 'placed': poses for cubes not in the scene: {', '.join(extra)}")
+    for i, a in enumerate(cubes):
+        for b in cubes[:i]:
+            if np.linalg.norm(a.pose[:3] - b.pose[:3]) < CUBE_SIZE:
+                raise ValueError(f"cubes {b.key} and {a.key} overlap")
+    return cubes
+
+
+def build_scene(
+    name: str = "default",
+    *,
+    seed: int | None = 0,
+    cubes: str | None = None,
+    poses: Mapping[str, ArrayLike] | None = None,
+) -> Scene:
+    """Generate and compile a scene (see the module docstring). `cubes` defaults to
+    DEFAULT_CUBES in "default" and to the keys of `poses` in "placed". Errors are
+    ValueError with a one-line message: unknown scene, a letter without a marker, no room."""
+    import mujoco
+
+    if name not in SCENES:
+        raise ValueError(f"unknown scene {name!r}; choose one of: {', '.join(SCENES)}")
+    if poses and name != "placed":
+        raise ValueError("cube poses are stated only in scene 'placed'")
+    if name == "placed":
+        poses = poses or {}
+        letters = normalise_letters("".join(k[0] for k in poses) if cubes is None else cubes)
+        cube_list = placed_cubes(letters, poses)
+    elif name == "default":
+        letters = normalise_letters(DEFAULT_CUBES if cubes is None else cubes)
+        cube_list = random_cubes(letters, 0 if seed is None else seed)
+    else:
+        if cubes:
+            raise ValueError("scene 'empty' has no cubes")
+        letters, cube_list = "", []
+
+    spec = mujoco.MjSpec.from_file(str(model_path("pa10")))
+    spec.modelname = f"pa10_{name}"
+    _physics_options(spec)
+    _integrating_servos(spec)
+    tool = _add_tool(spec)
+    _add_world(spec, name)
+    for cube in cube_list:
+        _add_cube(spec, cube)
+    model = spec.compile()
+    return Scene(
+        name=name,
+        seed=seed if name == "default" else None,
+        letters=letters,
+        cubes=cube_list,
+        model=model,
+        tool_mass=tool["mass"],
+        tool_com=tool["com"],
+        tcp_in_ft=tool["tcp"],
+        camera_in_tool=tool["camera_in_tool"],
+        start_q=np.array(READY_Q) if name == "default" else None,
+    )
+
+
+# --- construction -------------------------------------------------------------------------
+
+
+def _physics_options(spec) -> None:
+    import mujoco
+
+    # Set here, not inherited: the scene owns the physics settings (and an attached
+    # model's <option> would not survive attachment). The backend refines the step.
+    spec.option.timestep = PHYSICS_DT_MAX
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    # Elliptic friction cones with a high impratio make friction much stiffer than the
+    # default pyramid: a cube held by friction creeps (soft-contact slip) far less.
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.impratio = 10.0
+    # Island sleeping: cubes at rest drop out of the contact solver (about 4 us a cube a
+    # step otherwise) until something touches them; actuated trees never sleep.
+    spec.option.enableflags |= mujoco.mjtEnableBit.mjENBL_SLEEP
+    spec.visual.global_.offwidth = max(CAMERA_WIDTH, 1280)
+    spec.visual.global_.offheight = max(CAMERA_HEIGHT, 960)
+
+
+def _integrating_servos(spec) -> None:
+    """Turn pa10.xml's velocity servos into integrating ones (PI on velocity): MuJoCo
+    intvelocity actuators, tau = kp (r - q) - kv qdot with r' = qdot_cmd, keeping each
+    drive's kv, speed range and torque limit, with kp = kv / SERVO_TAU. A constant
+    commanded velocity is then tracked exactly (the tool's weight no longer makes the arm
+    droop), and a contact force held by force control is steady (docs/scene.md).
+    Called before the tool is added: every actuator in the spec is one of the arm's."""
+    for act in spec.actuators:
+        kv = float(act.gainprm[0])
+        if act.biasprm[2] != -kv:
+            raise ValueError(f"pa10.xml: actuator {act.name} is not a velocity servo")
+        ctrlrange, forcerange = list(act.ctrlrange), list(act.forcerange)
+        act.set_to_intvelocity(kp=kv / SERVO_TAU, kv=kv, inheritrange=True)
+        act.ctrlrange, act.forcerange = ctrlrange, forcerange
+
+
+def _box(body, name: str, half, pos, mass: float | None = None, **kw):
+    import mujoco
+
+    g = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=list(half), pos=list(pos))
+    if mass is not None:
+        g.mass = mass
+    for k, v in kw.items():
+        setattr(g, k, v)
+    return g
+
+
+def _add_tool(spec) -> dict:
+    """Sensor, palm, camera and fingers at the flange site; returns the tool's mass
+    properties and frames in the ft site frame (= the flange frame)."""
+    import mujoco
+
+    flange, tcp = spec.site("flange"), spec.site("tcp")
+    link7 = spec.body("link7")
+    if flange.parent.name != "link7" or tcp.parent.name != "link7":
+        raise ValueError("pa10.xml: the flange and tcp sites must sit on link7")
+    if np.any(np.asarray(flange.quat) != [1, 0, 0, 0]) or np.any(
+        np.asarray(tcp.quat) != [1, 0, 0, 0]
+    ):
+        raise ValueError("pa10.xml: the flange and tcp sites must be aligned with link7")
+    tcp_in_ft = np.asarray(tcp.pos, dtype=float) - np.asarray(flange.pos, dtype=float)
+    if abs(tcp_in_ft[0]) > 1e-12 or abs(tcp_in_ft[1]) > 1e-12 or tcp_in_ft[2] <= 0.1:
+        raise ValueError("pa10.xml: the tcp site must lie on the flange axis, beyond it")
+    tool_z = float(tcp_in_ft[2])  # flange to TCP along the approach axis
+
+    # The wrist body is welded (no joint) to link7: MuJoCo's force/torque sensors at its
+    # site read the interaction with link7, i.e. everything the tool carries.
+    root = link7.add_body(name=WRIST_BODY, pos=list(flange.pos))
+    root.add_site(name=FT_SITE, size=[0.005])
+    dark = [0.15, 0.15, 0.17, 1.0]
+    metal = [0.6, 0.62, 0.65, 1.0]
+    sensor = root.add_geom(
+        name="ft_sensor",
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[SENSOR_RADIUS, SENSOR_LENGTH / 2, 0],
+        pos=[0, 0, SENSOR_LENGTH / 2],
+        rgba=dark,
+    )
+    sensor.mass = SENSOR_MASS
+    palm_z = SENSOR_LENGTH + PALM_HALF[2]
+    palm_front = SENSOR_LENGTH + 2 * PALM_HALF[2]
+    _box(root, "palm", PALM_HALF, (0, 0, palm_z), PALM_MASS, rgba=metal)
+    cam_z = palm_front - CAMERA_HOUSING_HALF[2]
+    _box(root, "camera_housing", CAMERA_HOUSING_HALF, (CAMERA_OFFSET_X, 0, cam_z), CAMERA_MASS,
+         rgba=dark)  # fmt: skip
+    cam_pos = np.array([CAMERA_OFFSET_X, 0.0, palm_front + 0.001])
+    # MuJoCo cameras look along their -z with y up in the image: camera x = -tool y,
+    # y = -tool x, z = -tool z, so the image's right is -tool y and its up is -tool x.
+    cam_R = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+    cam_quat = np.zeros(4)
+    mujoco.mju_mat2Quat(cam_quat, cam_R.ravel())
+    cam = root.add_camera(name=CAMERA, pos=cam_pos.tolist(), quat=cam_quat.tolist())
+    cam.fovy = CAMERA_FOVY_DEG
+    cam.resolution = [CAMERA_WIDTH, CAMERA_HEIGHT]
+
+    # Fingers: each a body on a slide joint whose positive direction closes (toward the
+    # axis); pads centred on the TCP along z, their inner faces FINGER_OPEN_GAP apart.
+    plate_len = tool_z + FINGER_TIP_BEYOND_TCP - palm_front
+    plate_z = palm_front + plate_len / 2
+    for side, jname, bname in zip((1.0, -1.0), FINGER_JOINTS, FINGER_BODIES, strict=True):
+        finger = root.add_body(name=bname)
+        j = finger.add_joint(name=jname, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, -side, 0])
+        j.range = [0.0, FINGER_TRAVEL]
+        j.damping = [FINGER_DAMPING, 0.0, 0.0]
+        j.armature = 0.01
+        pad_y = side * (FINGER_OPEN_GAP / 2 + PAD_HALF[1])
+        plate_y = side * (FINGER_OPEN_GAP / 2 + 2 * PAD_HALF[1] + PLATE_HALF_XY[1])
+        _box(finger, jname + "_plate", (*PLATE_HALF_XY, plate_len / 2), (0, plate_y, plate_z),
+             FINGER_MASS * 0.8, rgba=metal)  # fmt: skip
+        _box(finger, jname + "_pad", PAD_HALF, (0, pad_y, tool_z), FINGER_MASS * 0.2,
+             rgba=[0.1, 0.1, 0.1, 1.0], friction=[FRICTION_PAD, 0.02, 0.0001], condim=4,
+             priority=1, solref=[PAD_TIMECONST, 1.0])  # fmt: skip
+    # One drive for both fingers, like a rack and pinion: a position servo on the tendon
+    # s = q_left + q_right (the total closure) pushes each finger with the same force,
+    # at most GRIP_FORCE; the equality q_left = q_right keeps them symmetric, so a
+    # grasped cube is centred on the TCP.
+    tendon = spec.add_tendon(name=GRIPPER_ACTUATOR)
+    for jname in FINGER_JOINTS:
+        tendon.wrap_joint(jname, 1.0)
+    eq = spec.add_equality(
+        type=mujoco.mjtEq.mjEQ_JOINT, name1=FINGER_JOINTS[0], name2=FINGER_JOINTS[1]
+    )
+    eq.data[:5] = [0.0, 1.0, 0.0, 0.0, 0.0]
+    eq.solref = [EQUALITY_TIMECONST, 1.0]
+    act = spec.add_actuator(name=GRIPPER_ACTUATOR, target=GRIPPER_ACTUATOR)
+    act.trntype = mujoco.mjtTrn.mjTRN_TENDON
+    act.set_to_position(kp=GRIP_KP)
+    act.ctrlrange = [0.0, 2 * FINGER_TRAVEL]
+    act.forcerange = [-GRIP_FORCE, GRIP_FORCE]
+    spec.add_exclude(bodyname1=FINGER_BODIES[0], bodyname2=FINGER_BODIES[1])
+    # The forearm capsule ends in a 55 mm hemisphere on the W1 axis, fuller than the real
+    # wrist housing; as pa10.xml excludes link5/link7, the tool's root body (sensor, palm,
+    # camera) does not collide with link5 (it would from W1 = 110 deg on). The fingers do.
+    spec.add_exclude(bodyname1="link5", bodyname2=WRIST_BODY)
+    # link1's capsule reaches down to z = 0 inside the base: it would rub on the floor.
+    spec.add_exclude(bodyname1="world", bodyname2="link1")
+
+    # Mass properties, in the ft frame; the fingers are symmetric in y, their x and z fixed.
+    parts = [
+        (SENSOR_MASS, (0.0, 0.0, SENSOR_LENGTH / 2)),
+        (PALM_MASS, (0.0, 0.0, palm_z)),
+        (CAMERA_MASS, (CAMERA_OFFSET_X, 0.0, cam_z)),
+        (2 * FINGER_MASS * 0.8, (0.0, 0.0, plate_z)),
+        (2 * FINGER_MASS * 0.2, (0.0, 0.0, tool_z)),
+    ]
+    mass = sum(m for m, _ in parts)
+    com = sum(m * np.array(p) for m, p in parts) / mass
+    root.add_site(name=ACCEL_SITE, pos=com.tolist(), size=[0.004])
+    for stype, sname, site in (
+        (mujoco.mjtSensor.mjSENS_FORCE, FORCE_SENSOR, FT_SITE),
+        (mujoco.mjtSensor.mjSENS_TORQUE, TORQUE_SENSOR, FT_SITE),
+        (mujoco.mjtSensor.mjSENS_ACCELEROMETER, ACCEL_SENSOR, ACCEL_SITE),
+    ):
+        spec.add_sensor(name=sname, type=stype, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=site)
+
+    cam_in_tool = np.eye(4)
+    cam_in_tool[:3, :3] = cam_R @ np.diag([1.0, -1.0, -1.0])  # MuJoCo -> OpenCV camera
+    cam_in_tool[:3, 3] = cam_pos - tcp_in_ft
+    return {"mass": mass, "com": com, "tcp": tcp_in_ft, "camera_in_tool": cam_in_tool}
+
+
+def _add_world(spec, name: str) -> None:
+    import mujoco
+
+    wb = spec.worldbody
+    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
+    spec.visual.headlight.diffuse = [0.5, 0.5, 0.5]
+    wb.add_light(name="sun", pos=[0.3, -0.4, 3.0], dir=[0.0, 0.1, -1.0], castshadow=False,
+                 type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, diffuse=[0.5, 0.5, 0.5])  # fmt: skip
+    # No skybox: on software Mesa it triples the wrist camera's render time.
+    grid = spec.add_texture(name="floor", type=mujoco.mjtTexture.mjTEXTURE_2D, width=256,
+                            height=256, rgb1=[0.32, 0.34, 0.36],
+                            rgb2=[0.26, 0.28, 0.3])  # fmt: skip
+    grid.builtin = mujoco.mjtBuiltin.mjBUILTIN_CHECKER
+    floor_mat = spec.add_material(name="floor", texrepeat=[8, 8])
+    floor_mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "floor"
+    wb.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.05],
+                material="floor")  # fmt: skip
+    # The cube table and the bench stand on four legs; the drop shelf is a bridge on two
+    # legs at its ends, so that the elbow, low behind the robot at FRAME 1, passes under it.
+    tables = {
+        "default": (
+            ("cube_table", CUBE_TABLE_X, CUBE_TABLE_Y, CUBE_TABLE_TOP, (-1, 1)),
+            ("drop_shelf", DROP_X, DROP_Y, DROP_TOP, (0,)),
+        ),
+        "placed": (("bench", BENCH_X, BENCH_Y, BENCH_TOP, (-1, 1)),),
+        "empty": (),
+    }[name]
+    for table, (x0, x1), half_y, top, legs_x in tables:
+        body = wb.add_body(name=table)
+        hx = (x1 - x0) / 2
+        cx = (x0 + x1) / 2
+        _box(body, table + "_top", (hx, half_y, TABLE_THICKNESS / 2),
+             (cx, 0.0, top - TABLE_THICKNESS / 2), rgba=[0.72, 0.58, 0.42, 1.0],
+             friction=[FRICTION_SURFACE, 0.005, 0.0001])  # fmt: skip
+        leg_h = (top - TABLE_THICKNESS) / 2
+        for sx in legs_x:
+            for sy in (-1, 1):
+                _box(body, f"{table}_leg{sx:+d}{sy:+d}", (0.02, 0.02, leg_h),
+                     (cx + sx * (hx - LEG_INSET), sy * (half_y - LEG_INSET), leg_h),
+                     rgba=[0.35, 0.3, 0.25, 1.0])  # fmt: skip
+
+
+def _add_cube(spec, cube: Cube) -> None:
+    import mujoco
+
+    tex = f"cube_{cube.key}"
+    files = markers.face_pngs(cube.letter)
+    names = [f"{tex}_{face}.png" for face in markers.FACES]
+    assets = dict(spec.assets)
+    assets.update(zip(names, files, strict=True))
+    spec.assets = assets
+    t = spec.add_texture(name=tex, type=mujoco.mjtTexture.mjTEXTURE_CUBE)
+    t.cubefiles = names
+    mat = spec.add_material(name=tex)
+    mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = tex
+    body = spec.worldbody.add_body(
+        name=tex, pos=cube.pose[:3].tolist(), quat=cube.pose[3:].tolist()
+    )
+    body.add_freejoint(name=tex)
+    h = CUBE_SIZE / 2
+    g = _box(body, tex, (h, h, h), (0, 0, 0), material=tex,
+             friction=[FRICTION_SURFACE, 0.005, 0.0001])  # fmt: skip
+    g.density = CUBE_DENSITY
