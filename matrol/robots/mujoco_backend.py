@@ -1,0 +1,410 @@
+r"""The MuJoCo backend: the PA10 of matrol.robots.scene under physics, one tick at a time.
+
+Servo. The arm's actuators (models/pa10.xml) are MuJoCo velocity servos,
+tau_i = kv_i (qdot_cmd,i - qdot_i) within the drive's torque limit, as the PA10's own
+velocity-controlled servo: `step(qd_cmd)` writes the command to them and advances the
+physics by the control period, in n = ceil(dt / 1 ms) equal substeps. The report gives
+the worst tracking error max_{t,i} |qdot_i - qdot_cmd,i| seen at the end of a period.
+
+Wrist force/torque. MuJoCo's force and torque sensors at the ft site (the tool's welded
+root body, at the flange) read the force f_p and the torque t_p that the arm's last link
+exerts on the tool, in the site frame. The tool (mass m, centre of mass c, both in that
+frame) obeys m (a_c - g) = f_p + f_env, and an accelerometer at c reads a_s = a_c - g in
+the same frame, so the environment's force and torque on the tool are
+
+    f_env = m a_s - f_p,        t_env(o) = c x (m a_s) - t_p
+
+(the tool's rotational inertia term I alpha + w x I w, under 5 mNm at the arm's limits, is
+left out). A free tool reads zero, moving or not; a held cube is environment: its weight
+shows, as on a real sensor after tool calibration. The torque is moved to the TCP,
+t_env(tcp) = t_env(o) - p_tcp x f_env, and both are rotated to the base frame:
+`wrench` = [f_env; t_env(tcp)]. Sensor values come from the last substep's dynamics, so
+the wrench lags the state by one physics step (1 ms at most), as a real sensor's would.
+
+Protective stop. When |f_env| exceeds `max_force` (default 60 N) the backend zeroes the
+commanded joint velocities and raises SafetyStop: the runner reports it at the program
+line, and the servos brake the arm to rest.
+
+Force control gain. `force_gain` is the Kf of Eq. 4 the Arm gives its controller,
+xdot = ... + Kf (f - f_d), in (m/s)/N for the force rows and (rad/s)/Nm for the torque
+rows; docs/scene.md derives the figures from the servo's stiffness against a rigid
+surface. The gripper: `set_gripper(1)` opens, `set_gripper(0)` closes; the fingers are a
+force-limited position servo, so closing on a cube squeezes it with GRIP_FORCE per pad.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from matrol.robots import scene as sc
+from matrol.robots.backend import SafetyStop
+from matrol.robots.model import RobotModel
+
+Array = NDArray[np.float64]
+
+DEFAULT_MAX_FORCE = 60.0
+"""N: the protective stop's limit on the wrist force."""
+
+FORCE_GAIN = np.array([2e-3, 2e-3, 2e-3, 0.02, 0.02, 0.02])
+"""Kf: (m/s)/N on the force rows, (rad/s)/Nm on the torque rows (docs/scene.md)."""
+
+STOP_FILTER_TAU = 0.01
+"""s: the protective stop watches the wrist force through a first-order low-pass filter
+of this time constant (16 Hz): it is a limit on sustained force, not on the 1-3 ms
+spikes of a tap (a 2 cm/s touch peaks near 90 N for 2 ms)."""
+
+VIEW_FPS = 30.0
+
+
+def check_view() -> None:
+    """ValueError, in words, unless MuJoCo's viewer can open a window here."""
+    if sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    ):
+        raise ValueError(
+            "--view needs a display, and there is none here (DISPLAY and WAYLAND_DISPLAY "
+            "are unset); run without --view, or under a desktop session or xvfb-run"
+        )
+
+
+class MujocoBackend:
+    """Implements matrol.robots.backend.Backend on a scene from matrol.robots.scene."""
+
+    name = "mujoco"
+
+    def __init__(
+        self,
+        model: RobotModel,
+        scene: sc.Scene,
+        rate_hz: float = 1000.0,
+        *,
+        max_force: float = DEFAULT_MAX_FORCE,
+        view: bool = False,
+        q0: ArrayLike | None = None,
+    ) -> None:
+        import mujoco
+
+        if not rate_hz > 0.0:
+            raise ValueError(f"rate_hz must be positive, got {rate_hz}")
+        if not max_force > 0.0:
+            raise ValueError(f"the wrist force limit must be positive, got {max_force}")
+        if view:
+            check_view()
+        self._mj = mujoco
+        self.model = model
+        self.scene = scene
+        self.dt = 1.0 / rate_hz
+        self.substeps = max(1, math.ceil(self.dt / sc.PHYSICS_DT_MAX - 1e-9))
+        m = self.mj_model = scene.model
+        m.opt.timestep = self.dt / self.substeps
+        d = self.mj_data = mujoco.MjData(m)
+        self.max_force = float(max_force)
+        self.force_gain: Array = FORCE_GAIN.copy()
+
+        n = model.nq
+        names = model.joint_names
+        qadr = [int(m.jnt_qposadr[m.joint(j).id]) for j in names]
+        vadr = [int(m.jnt_dofadr[m.joint(j).id]) for j in names]
+        if qadr != list(range(n)) or vadr != list(range(n)):
+            raise ValueError("the scene must put the arm's joints first")
+        act = [int(m.actuator(f"a{i + 1}").id) for i in range(n)]
+        if act != list(range(n)) or list(m.actuator_actadr[:n]) != list(range(n)):
+            raise ValueError("the scene must put the arm's actuators a1..an first")
+        # State: views into MjData, so they are current after every mj_step.
+        self.q: Array = d.qpos[:n]
+        self.qd: Array = d.qvel[:n]
+        self._ctrl: Array = d.ctrl[:n]
+        self._grip = int(m.actuator(sc.GRIPPER_ACTUATOR).id)
+        self.gripper = 1.0
+        self.wrench: Array = np.zeros(6)
+        self.time = 0.0
+        self._steps = 0
+
+        adr = {s: int(m.sensor_adr[m.sensor(s).id]) for s in
+               (sc.FORCE_SENSOR, sc.TORQUE_SENSOR, sc.ACCEL_SENSOR)}  # fmt: skip
+        sd = d.sensordata
+        self._f_p = sd[adr[sc.FORCE_SENSOR] : adr[sc.FORCE_SENSOR] + 3]
+        self._t_p = sd[adr[sc.TORQUE_SENSOR] : adr[sc.TORQUE_SENSOR] + 3]
+        self._acc = sd[adr[sc.ACCEL_SENSOR] : adr[sc.ACCEL_SENSOR] + 3]
+        self._R_ft = d.site_xmat[m.site(sc.FT_SITE).id]
+        self._tool_mass = scene.tool_mass
+        self._tool_com = scene.tool_com.copy()
+        self._tcp_in_ft = scene.tcp_in_ft.copy()
+        self._f = np.zeros(3)
+        self._u3 = np.zeros(3)
+        self._w3 = np.zeros(3)
+        root = int(m.body(sc.WRIST_BODY).id)
+        self._cvel_rot = d.cvel[root, :3]  # angular velocity, world frame
+        self._cacc_rot = d.cacc[root, :3]  # angular acceleration, world frame
+        self._qacc = d.qacc
+        self._dof_left, self._dof_right = (
+            int(m.jnt_dofadr[m.joint(j).id]) for j in sc.FINGER_JOINTS
+        )
+        finger = int(m.body(sc.FINGER_BODIES[0]).id)
+        self._finger_mass = float(m.body_mass[finger])
+        self._finger_z = float(m.body_ipos[finger][2])
+        self._tool_inertia = _tool_inertia(m, root, scene.tool_com).ravel()
+        self._raw = np.zeros(6)
+        self._f_lp = np.zeros(3)
+        self._alpha = 1.0 - math.exp(-m.opt.timestep / STOP_FILTER_TAU)
+        self._t = np.zeros(3)
+        self._v3 = np.zeros(3)
+        self._err = np.zeros(n)
+
+        self._cube_bodies = {c.key: int(m.body(f"cube_{c.key}").id) for c in scene.cubes}
+        self._cube_qadr = {
+            c.key: int(m.jnt_qposadr[m.joint(f"cube_{c.key}").id]) for c in scene.cubes
+        }
+        self._camera = int(m.camera(sc.CAMERA).id)
+        self._renderer = None
+        self._render_option = None
+
+        # Monitors for the report.
+        self.peak_force = 0.0
+        self.peak_raw_force = 0.0
+        self.peak_tracking_error = 0.0
+        self._peak_tracking_joint = -1
+        self._peak_tracking_time = 0.0
+        self.peak_speed_ratio = 0.0
+        self._inv_qd_max = 1.0 / model.qd_max
+        self._viewer = _Viewer(m, d) if view else None
+        if q0 is None:
+            q0 = model.q_home if scene.start_q is None else scene.start_q
+        self.reset(q0)
+
+    # --- Backend ------------------------------------------------------------------------
+
+    def reset(self, q: ArrayLike) -> None:
+        mujoco = self._mj
+        q = np.asarray(q, dtype=float)
+        if q.shape != self.q.shape:
+            raise ValueError(f"expected {self.q.shape[0]} joint positions, got shape {q.shape}")
+        m, d = self.mj_model, self.mj_data
+        mujoco.mj_resetData(m, d)
+        d.qpos[: q.size] = q
+        d.act[: q.size] = q  # the servos' integrated references start where the arm is
+        for cube in self.scene.cubes:
+            a = self._cube_qadr[cube.key]
+            d.qpos[a : a + 7] = cube.pose
+        self.set_gripper(1.0)
+        mujoco.mj_forward(m, d)
+        self._read_wrench()
+        self.wrench[:] = self._raw
+        self._f_lp[:] = self._raw[:3]
+        self.time = 0.0
+        self._steps = 0
+
+    def step(self, qd_cmd: Array) -> None:
+        mujoco = self._mj
+        m, d = self.mj_model, self.mj_data
+        self._ctrl[:] = qd_cmd
+        for _ in range(self.substeps):
+            mujoco.mj_step(m, d)
+            self._sense()
+        self._steps += 1
+        self.time = self._steps * self.dt
+        w, lp = self.wrench, self._f_lp
+        raw = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+        if raw > self.peak_raw_force:
+            self.peak_raw_force = raw
+        force = math.sqrt(lp[0] * lp[0] + lp[1] * lp[1] + lp[2] * lp[2])
+        if force > self.peak_force:
+            self.peak_force = force
+        err = self._err
+        np.subtract(self.qd, qd_cmd, out=err)
+        np.abs(err, out=err)
+        worst = float(err.max())
+        if worst > self.peak_tracking_error:
+            self.peak_tracking_error = worst
+            self._peak_tracking_joint = int(err.argmax())
+            self._peak_tracking_time = self.time
+        np.abs(self.qd, out=err)
+        err *= self._inv_qd_max
+        ratio = float(err.max())
+        if ratio > self.peak_speed_ratio:
+            self.peak_speed_ratio = ratio
+        if self._viewer is not None:
+            self._viewer.sync(self.time)
+        if force > self.max_force:
+            self._ctrl[:] = 0.0  # the servos brake to rest from here
+            raise SafetyStop(f"wrist force {force:.0f} N passed the {self.max_force:g} N limit")
+
+    def set_gripper(self, opening: float) -> None:
+        self.gripper = min(max(float(opening), 0.0), 1.0)
+        self.mj_data.ctrl[self._grip] = (1.0 - self.gripper) * 2 * sc.FINGER_TRAVEL
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
+
+    def report_fields(self) -> dict:
+        joint = self._peak_tracking_joint
+        return {
+            "scene": self.scene.parameters(),
+            "objects": {k: v.tolist() for k, v in self.object_poses().items()},
+            "limits": {
+                "max_wrist_force_n": self.peak_force,
+                "max_wrist_force_raw_n": self.peak_raw_force,
+                "wrist_force_limit_n": self.max_force,
+                "max_velocity_tracking_error_rad_s": self.peak_tracking_error,
+                "max_velocity_tracking_error_joint": (
+                    self.model.joint_names[joint] if joint >= 0 else None
+                ),
+                "max_velocity_tracking_error_time_s": self._peak_tracking_time,
+                "max_measured_joint_speed_ratio": self.peak_speed_ratio,
+            },
+            "physics": {
+                "timestep_s": float(self.mj_model.opt.timestep),
+                "substeps": self.substeps,
+            },  # fmt: skip
+        }
+
+    # --- sensing -----------------------------------------------------------------------
+
+    def _read_wrench(self) -> None:
+        """_raw <- the environment's wrench on the tool from this substep's sensor values
+        (module docstring): [f_env; t_env(tcp)] in the base frame."""
+        mujoco = self._mj
+        f, t, v, u, raw, R = self._f, self._t, self._v3, self._u3, self._raw, self._R_ft
+        np.multiply(self._acc, self._tool_mass, out=f)  # m a_c
+        mujoco.mju_cross(t, self._tool_com, f)  # c x m a_c
+        # The tool's rotation: I_c alpha + w x I_c w, in the site frame.
+        mujoco.mju_mulMatTVec3(u, R, self._cacc_rot)
+        mujoco.mju_mulMatVec3(v, self._tool_inertia, u)
+        t += v
+        mujoco.mju_mulMatTVec3(u, R, self._cvel_rot)
+        mujoco.mju_mulMatVec3(v, self._tool_inertia, u)
+        mujoco.mju_cross(self._w3, u, v)
+        t += self._w3
+        # The fingers' own acceleration along their slides (opposite axes, +-y).
+        qacc = self._qacc
+        fy = self._finger_mass * (qacc[self._dof_right] - qacc[self._dof_left])
+        f[1] += fy
+        t[0] -= self._finger_z * fy
+        f -= self._f_p
+        t -= self._t_p
+        mujoco.mju_cross(v, self._tcp_in_ft, f)
+        t -= v
+        mujoco.mju_mulMatVec3(v, R, f)
+        raw[:3] = v
+        mujoco.mju_mulMatVec3(v, R, t)
+        raw[3:] = v
+
+    def _sense(self) -> None:
+        """After a substep: wrench <- this substep's reading, and one step of the stop's
+        low-pass filter on the force, f_lp += a (f - f_lp)."""
+        self._read_wrench()
+        w, lp, df = self.wrench, self._f_lp, self._f
+        w[:] = self._raw
+        np.subtract(w[:3], lp, out=df)
+        df *= self._alpha
+        lp += df
+
+    def finger_opening(self) -> float:
+        """Measured distance between the pads, m."""
+        d, m = self.mj_data, self.mj_model
+        closure = sum(d.qpos[m.jnt_qposadr[m.joint(j).id]] for j in sc.FINGER_JOINTS)
+        return sc.FINGER_OPEN_GAP - float(closure)
+
+    def object_poses(self) -> dict[str, Array]:
+        """Ground truth: {cube key: [x y z qw qx qy qz]} of every cube, now."""
+        d = self.mj_data
+        return {k: np.concatenate((d.xpos[b], d.xquat[b])) for k, b in self._cube_bodies.items()}
+
+    # --- the wrist camera ----------------------------------------------------------------
+
+    @property
+    def camera_size(self) -> tuple[int, int]:
+        """(width, height) in pixels."""
+        return sc.CAMERA_WIDTH, sc.CAMERA_HEIGHT
+
+    def camera_matrix(self) -> Array:
+        """OpenCV intrinsics K: fx = fy = (H/2) / tan(fovy/2) and the principal point at
+        the image centre, ((W-1)/2, (H-1)/2) in OpenCV's pixel coordinates (pixel centres
+        at integers; MuJoCo's W/2 is at a pixel edge). No distortion: MuJoCo renders an
+        ideal pinhole. Measured: ArUco corners land within 0.2 px of the projection."""
+        w, h = self.camera_size
+        f = (h / 2) / math.tan(math.radians(sc.CAMERA_FOVY_DEG) / 2)
+        return np.array([[f, 0.0, (w - 1) / 2], [0.0, f, (h - 1) / 2], [0.0, 0.0, 1.0]])
+
+    def camera_in_tool(self) -> Array:
+        """4x4 pose of the OpenCV camera frame (x right, y down, z forward) in the TCP frame."""
+        return self.scene.camera_in_tool.copy()
+
+    def camera_pose(self) -> Array:
+        """4x4 pose of the OpenCV camera frame in the base frame, now."""
+        d = self.mj_data
+        T = np.eye(4)
+        T[:3, :3] = d.cam_xmat[self._camera].reshape(3, 3) @ np.diag([1.0, -1.0, -1.0])
+        T[:3, 3] = d.cam_xpos[self._camera]
+        return T
+
+    def render_wrist_camera(self, out: NDArray[np.uint8] | None = None) -> NDArray[np.uint8]:
+        """The wrist camera's view now, (H, W, 3) RGB uint8. The renderer (EGL offscreen
+        where MUJOCO_GL=egl) is created on the first call, so runs without vision never
+        pay for it. Sites (the TCP marker) are hidden: they are drawing aids, not objects."""
+        mujoco = self._mj
+        if self._renderer is None:
+            w, h = self.camera_size
+            self._renderer = mujoco.Renderer(self.mj_model, h, w)
+            self._render_option = mujoco.MjvOption()
+            self._render_option.sitegroup[:] = 0
+        self._renderer.update_scene(self.mj_data, self._camera, self._render_option)
+        return self._renderer.render(out=out)
+
+
+def _tool_inertia(m, root: int, com: Array) -> Array:
+    """Rotational inertia (3x3) of the tool about its centre of mass `com`, in the root
+    body's frame (= the ft site frame), fingers open: each body's inertia rotated from
+    its principal axes, plus m (|r|^2 I - r r^T) for its offset r from com."""
+    import mujoco
+
+    total = np.zeros((3, 3))
+    R = np.zeros(9)
+    for b in range(m.nbody):
+        if b != root and m.body_parentid[b] != root:
+            continue
+        mujoco.mju_quat2Mat(R, m.body_iquat[b])
+        Rb = R.reshape(3, 3)
+        if b != root:  # a finger: its frame is the root's, moved along its slide only
+            mujoco.mju_quat2Mat(R, m.body_quat[b])
+            Rb = R.reshape(3, 3) @ Rb
+        r = (m.body_pos[b] if b != root else 0.0) + m.body_ipos[b] - com
+        total += Rb @ np.diag(m.body_inertia[b]) @ Rb.T
+        total += m.body_mass[b] * (float(r @ r) * np.eye(3) - np.outer(r, r))
+    return total
+
+
+class _Viewer:
+    """MuJoCo's passive viewer, synced at VIEW_FPS of simulated time and paced to the
+    wall clock, so a run shown on screen moves at real speed."""
+
+    def __init__(self, m, d) -> None:
+        import mujoco.viewer
+
+        self._handle = mujoco.viewer.launch_passive(m, d)
+        self._period = 1.0 / VIEW_FPS
+        self._next = 0.0
+        self._start = time.perf_counter()
+
+    def sync(self, sim_time: float) -> None:
+        if sim_time < self._next or not self._handle.is_running():
+            return
+        self._next = sim_time + self._period
+        self._handle.sync()
+        lag = sim_time - (time.perf_counter() - self._start)
+        if lag > 0.0:
+            time.sleep(lag)
+
+    def close(self) -> None:
+        self._handle.close()
