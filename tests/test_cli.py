@@ -104,6 +104,15 @@ def test_run_runtime_error_exits_1_with_caret_no_traceback_and_a_report(tmp_path
     assert report["error"]["line"] == 2 and report["error"]["col"] == 3
 
 
+def test_run_exit_in_an_escape_exits_1_with_a_report(tmp_path):
+    """`! exit()` in a program is a runtime error of the program, not matrol's exit."""
+    write(tmp_path, "bye.mrl", "a = 1\n! exit()\n")
+    proc = matrol("run", "bye.mrl", "--backend", "kinematic", "--report", "r.json", cwd=tmp_path)
+    assert proc.returncode == 1
+    assert "bye.mrl:2:3: error[R001]: in `!` escape: exit() would end matrol" in proc.stderr
+    assert json.loads((tmp_path / "r.json").read_text())["status"] == "error"
+
+
 def test_version(tmp_path):
     """`matrol --version` prints the package version and exits 0."""
     proc = matrol("--version", cwd=tmp_path)

@@ -259,7 +259,9 @@ class Interpreter:
                 nxt = self._execute(op, pc)
             except ProgramError:
                 raise
-            except Exception as exc:  # noqa: BLE001 - every failure becomes a diagnostic
+            except (Exception, SystemExit) as exc:  # noqa: BLE001 - all become diagnostics
+                # SystemExit too: `! exit()` used to end matrol itself with status 0, no
+                # report and the robot as it was.
                 raise self._error(op, exc) from None
             if nxt is None:
                 pc += 1
@@ -479,7 +481,7 @@ class Interpreter:
 
     # --- errors ------------------------------------------------------------------------
 
-    def _error(self, op: Op, exc: Exception) -> ProgramError:
+    def _error(self, op: Op, exc: BaseException) -> ProgramError:
         span = op.span
         message = _describe(exc)
         kind = "motion" if isinstance(exc, MotionError) else "runtime"
@@ -492,6 +494,10 @@ class Interpreter:
                     span.path, line.line, line.col, line.line, line.col + len(line.code)
                 )
             message = f"in `!` escape: {type(exc).__name__}: {exc}"
+        if isinstance(exc, SystemExit):
+            message = "exit() would end matrol: end the program with STOP"
+            if op.kind == "escape":
+                message = "in `!` escape: " + message
         diag = Diagnostic(Severity.ERROR, "R001", message, span)
         return ProgramError(diag, kind)
 

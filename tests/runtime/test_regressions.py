@@ -256,3 +256,21 @@ def test_builtin_calls_do_not_print_numpy_warnings():
         run = _run("a = sqrt(-1)\nb = log(0)\nc = mod(1, 0)\n")
         assert run.execute() == "ok", run.error
     assert np.isnan(run.namespace["a"]) and run.namespace["b"] == -np.inf
+
+
+@pytest.mark.parametrize(
+    ("source", "message"),
+    [
+        ("a = 1\n! exit()\nb = 2\n", "in `!` escape: exit() would end matrol"),
+        ("a = 1\n! import sys\n! sys.exit(3)\n", "in `!` escape: exit() would end matrol"),
+        ("a = 1\nexit()\n", "exit() would end matrol"),
+    ],
+)
+def test_exit_in_a_program_is_a_runtime_error_not_the_end_of_matrol(source, message):
+    """`! exit()` raised SystemExit through Run.execute: `matrol run` ended with exit
+    code 0 (or the program's number), no report, no diagnostic. It is now R001 at that
+    line, and the run ends like any other error."""
+    run = _run(source)
+    assert run.execute() == "error"
+    assert run.error.code == "R001" and run.error.message.startswith(message)
+    assert "b" not in run.namespace
