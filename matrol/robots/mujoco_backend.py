@@ -1,35 +1,46 @@
 r"""The MuJoCo backend: the PA10 of matrol.robots.scene under physics, one tick at a time.
 
-Servo. The arm's actuators (models/pa10.xml) are MuJoCo velocity servos,
-tau_i = kv_i (qdot_cmd,i - qdot_i) within the drive's torque limit, as the PA10's own
-velocity-controlled servo: `step(qd_cmd)` writes the command to them and advances the
-physics by the control period, in n = ceil(dt / 1 ms) equal substeps. The report gives
-the worst tracking error max_{t,i} |qdot_i - qdot_cmd,i| seen at the end of a period.
+Servo. The arm's joints are integrating velocity servos (matrol.robots.scene: MuJoCo
+intvelocity actuators, tau = kp (r - q) - kv qdot with r' = qdot_cmd, the PA10's own
+velocity loop with integral action), within each drive's speed and torque limits:
+`step(qd_cmd)` writes the command and advances the physics by the control period, in
+n = ceil(dt / 1 ms) equal substeps. The report gives the worst tracking error
+max_{t,i} |qdot_i - qdot_cmd,i| seen at the end of a period, with its joint and time.
 
 Wrist force/torque. MuJoCo's force and torque sensors at the ft site (the tool's welded
 root body, at the flange) read the force f_p and the torque t_p that the arm's last link
-exerts on the tool, in the site frame. The tool (mass m, centre of mass c, both in that
-frame) obeys m (a_c - g) = f_p + f_env, and an accelerometer at c reads a_s = a_c - g in
-the same frame, so the environment's force and torque on the tool are
+exerts on the tool, in the site frame. Newton-Euler for the tool (mass m, centre of mass
+c, inertia I_c about c, all in that frame) with an accelerometer at c, which reads
+a_s = a_c - g, and the root body's angular velocity w and acceleration alpha gives the
+environment's force and torque on the tool,
 
-    f_env = m a_s - f_p,        t_env(o) = c x (m a_s) - t_p
+    f_env = m a_s + f_fingers - f_p,
+    t_env(o) = c x (m a_s) + I_c alpha + w x I_c w + c_f x f_fingers - t_p,
 
-(the tool's rotational inertia term I alpha + w x I w, under 5 mNm at the arm's limits, is
-left out). A free tool reads zero, moving or not; a held cube is environment: its weight
-shows, as on a real sensor after tool calibration. The torque is moved to the TCP,
-t_env(tcp) = t_env(o) - p_tcp x f_env, and both are rotated to the base frame:
-`wrench` = [f_env; t_env(tcp)]. Sensor values come from the last substep's dynamics, so
-the wrench lags the state by one physics step (1 ms at most), as a real sensor's would.
+where f_fingers = m_f (qdd_right - qdd_left) y is the fingers' own acceleration along
+their slides (acting at their height c_f on the axis). A free tool therefore reads zero,
+moving or not (mN even at accelerations no program reaches); a held cube is environment:
+its weight shows, as on a real sensor after tool calibration. The torque is moved to the
+TCP, t_env(tcp) = t_env(o) - p_tcp x f_env, and both are rotated to the base frame:
+`wrench` = [f_env; t_env(tcp)]. After mj_step the sensors, like the contacts, belong to
+the state the step started from: the wrench lags the state by one physics step.
 
-Protective stop. When |f_env| exceeds `max_force` (default 60 N) the backend zeroes the
-commanded joint velocities and raises SafetyStop: the runner reports it at the program
-line, and the servos brake the arm to rest.
+Protective stop. When the wrist force, low-passed with STOP_FILTER_TAU, exceeds
+`max_force` (default 60 N) the backend zeroes the commanded joint velocities, sets the
+servos' references to the measured joints (so that they hold the arm where it is rather
+than press on) and raises SafetyStop: the runner reports it at the program line. The
+filter makes it a limit on sustained force: a tap on a surface spikes for 1-3 ms (about
+90 N at the 2 cm/s of a force-controlled approach).
 
-Force control gain. `force_gain` is the Kf of Eq. 4 the Arm gives its controller,
-xdot = ... + Kf (f - f_d), in (m/s)/N for the force rows and (rad/s)/Nm for the torque
-rows; docs/scene.md derives the figures from the servo's stiffness against a rigid
-surface. The gripper: `set_gripper(1)` opens, `set_gripper(0)` closes; the fingers are a
-force-limited position servo, so closing on a cube squeezes it with GRIP_FORCE per pad.
+Force control gain. `force_gain` is the Kf of Eq. 4 that the Arm gives its controller,
+xdot = ... + Kf (f - f_d), in (m/s)/N on the force rows and (rad/s)/Nm on the torque
+rows. Pressing on a rigid surface, the integrating servos make the contact force grow as
+f' = K v with K the arm's stiffness at the TCP (about 6e4 N/m), so the force error decays
+at the rate K Kf: 120 1/s with Kf = 2e-3, settled in about 30 ms; the loop turns
+oscillatory near Kf = 4e-3 and unstable near 8e-3 (docs/scene.md).
+
+The gripper: `set_gripper(1)` opens, `set_gripper(0)` closes; both fingers are one
+force-limited position servo, so closing on a cube squeezes it with GRIP_FORCE a pad.
 """
 
 from __future__ import annotations
@@ -120,6 +131,7 @@ class MujocoBackend:
         self.q: Array = d.qpos[:n]
         self.qd: Array = d.qvel[:n]
         self._ctrl: Array = d.ctrl[:n]
+        self._act: Array = d.act[:n]  # the servos' integrated references
         self._grip = int(m.actuator(sc.GRIPPER_ACTUATOR).id)
         self.gripper = 1.0
         self.wrench: Array = np.zeros(6)
@@ -188,7 +200,7 @@ class MujocoBackend:
         m, d = self.mj_model, self.mj_data
         mujoco.mj_resetData(m, d)
         d.qpos[: q.size] = q
-        d.act[: q.size] = q  # the servos' integrated references start where the arm is
+        self._act[:] = q  # the servos' references start where the arm is
         for cube in self.scene.cubes:
             a = self._cube_qadr[cube.key]
             d.qpos[a : a + 7] = cube.pose
@@ -232,7 +244,11 @@ class MujocoBackend:
         if self._viewer is not None:
             self._viewer.sync(self.time)
         if force > self.max_force:
-            self._ctrl[:] = 0.0  # the servos brake to rest from here
+            # Stop: no more commanded motion, and the servos' references moved back to where
+            # the arm is, so they hold it there instead of pressing on with what they had
+            # integrated ahead of it.
+            self._ctrl[:] = 0.0
+            self._act[:] = self.q
             raise SafetyStop(f"wrist force {force:.0f} N passed the {self.max_force:g} N limit")
 
     def set_gripper(self, opening: float) -> None:
