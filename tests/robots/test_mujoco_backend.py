@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import json
+import re
+from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
 
 from matrol import cli
+from matrol.language.loader import load_program
 from matrol.language.parser import parse
 from matrol.robots import create_backend
 from matrol.robots import scene as sc
@@ -247,3 +250,41 @@ def test_cli_placed_scene_takes_the_programs_cube_frames(tmp_path, capsys) -> No
     prog.write_text("FRAME cube_A = HERE\n")
     assert cli.main(["run", str(prog), "--quiet", "--scene", "placed"]) == cli.EXIT_USAGE
     assert "must be a constant pose" in capsys.readouterr().err
+
+
+# --- the kinematic conformance programs under physics -------------------------------------
+
+CONFORMANCE = Path(__file__).parents[1] / "conformance" / "programs"
+_POSE = re.compile(r"^\s*%\s*expect:\s*pose\s+(.*?)(?:\s+tol\s+\S+)?\s*$", re.I | re.M)
+_MAX_TIME = re.compile(r"^\s*%\s*max-time:\s*(\S+)\s*$", re.I | re.M)
+MOVING = sorted(
+    p
+    for p in CONFORMANCE.glob("*.mrl")
+    if _POSE.search(p.read_text()) and "expect: error" not in p.read_text()
+)
+
+
+def test_there_are_moving_conformance_programs() -> None:
+    assert len(MOVING) >= 10
+
+
+@pytest.mark.parametrize("path", MOVING, ids=[p.stem for p in MOVING])
+def test_conformance_programs_reach_their_frames_under_physics(model, path: Path) -> None:
+    """Each conformance program whose header states a final TCP pose reaches it on the
+    MuJoCo arm within 2 mm and 0.5 deg, with no joint position or speed limit passed."""
+    text = path.read_text()
+    expected = np.array([float(v) for v in _POSE.findall(text)[-1].split()])
+    limit = _MAX_TIME.search(text)
+    max_time = (float(limit.group(1)) if limit else 10.0) + 2.0  # physics settles later
+    backend = _backend(model)
+    run = Run(load_program(path), backend, RunOptions(max_time=max_time))
+    assert run.execute() == "ok", run.error
+    pose = run.arm.here()
+    assert np.linalg.norm(pose[:3] - expected[:3]) < 2e-3
+    q = expected[3:] / np.linalg.norm(expected[3:])
+    angle = 2.0 * np.degrees(np.arccos(min(1.0, abs(float(pose[3:] @ q)))))
+    assert angle < 0.5
+    limits = run.report()["limits"]
+    assert limits["joint_limit_violations"] == 0
+    assert limits["max_joint_speed_ratio"] <= 1.0 + 1e-9
+    assert limits["max_measured_joint_speed_ratio"] <= 1.0 + 1e-3
