@@ -29,7 +29,7 @@ Servo parameters (vsm_config; docs/vision.md):
               default: at the cube centre, tool z into the face, tool x down the
               face (-marker y): the fingers close horizontally on the side faces
     incline   tilt of the approach, rad: the grasp pose turned about the marker's x
-              axis so that tool z points down into the cube by this angle        0
+              axis so that tool z points down into the cube by this angle   15 deg
     T_d       the desired marker pose in the camera frame (4x4); by default it
               follows from grip, standoff and the nominal camera mount:
               T_d = (G T_m)^-1 with G = grip Trans(0, 0, -standoff)
@@ -49,6 +49,10 @@ Array = NDArray[np.float64]
 DEFAULT_GAIN = 0.5
 DEFAULT_STANDOFF = 0.15
 DEFAULT_TIMEOUT = 2.0
+DEFAULT_INCLINE = math.radians(15.0)
+"""Approach tilt: with the tool level at the cubes' height (0.975 m) the flange and the
+wrist sensor, 4.5 cm in radius about the tool axis, pass 2 cm below the cube table's top
+(0.95 m); 15 deg lifts them clear for cubes up to about 0.55 m out (docs/vision.md)."""
 VISION_NAMES = ("atks", "vsm_Rot", "vsm_config")
 
 
@@ -71,7 +75,7 @@ class ServoConfig:
     Kg: float = DEFAULT_GAIN
     standoff: float = DEFAULT_STANDOFF
     timeout: float = DEFAULT_TIMEOUT
-    incline: float = 0.0
+    incline: float = DEFAULT_INCLINE
     cube_size: float = 0.05
     marker_length: float = 0.0375
     grip: Array | None = None

@@ -140,7 +140,7 @@ class VisionSession:
         if tracker is None or tracker.marker is None:
             return
         now = self.arm.time
-        m = tracker.tick(now)
+        m = tracker.tick(now, self.arm.busy)
         if m is not None:
             ns = self.ns
             ns["atk_seen"] = m.seen

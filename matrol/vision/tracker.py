@@ -6,7 +6,11 @@ and at the first tick with now >= t_k it captures frame k (render, noise, detect
 pose) together with the TCP pose T_r at that instant. The measurement is delivered
 `latency` frame periods later (one, by default: a real camera's exposure, transfer and
 processing), at the first tick with now >= t_k + latency / f. A tick with nothing due
-costs one comparison; with no pattern selected the camera is not rendered at all.
+costs one comparison; with no pattern selected the camera is not rendered at all, and
+while the program is blocked in a motion (MOVE, TDEPART, ...: the arm is busy) no frame
+is taken either (`skip_while_moving`): nothing can read one then, and rendering is the
+costliest part of a simulated second. Frames resume on the clock when the motion ends,
+so the first new measurement arrives one to two frame periods after it.
 
 Noise (`CameraNoise`, the --camera-noise level L): the image is blurred with a Gaussian
 of sigma 0.7 L px (focus and motion blur of a cheap webcam), then white Gaussian noise of
@@ -177,6 +181,7 @@ class Tracker:
         latency_frames: int = DEFAULT_LATENCY_FRAMES,
         noise: float = 1.0,
         seed: int | None = 0,
+        skip_while_moving: bool = True,
     ) -> None:
         import cv2
 
@@ -191,6 +196,7 @@ class Tracker:
         self._tcp_pose = tcp_pose
         self.rate = float(rate)
         self.period = 1.0 / self.rate
+        self.skip_while_moving = skip_while_moving
         self.latency = latency_frames * self.period
         intr = camera.intrinsics
         self.noise = CameraNoise(noise, (intr.height, intr.width), seed)
@@ -229,8 +235,12 @@ class Tracker:
 
     # --- the clock -------------------------------------------------------------------
 
-    def tick(self, now: float) -> Measurement | None:
-        """Call every control tick. Returns the measurement delivered now, if any."""
+    def tick(self, now: float, moving: bool = False) -> Measurement | None:
+        """Call every control tick. Returns the measurement delivered now, if any.
+
+        `moving`: the program is blocked in a motion (MOVE, TDEPART, ...) and so cannot
+        look; with `skip_while_moving` no frame is rendered then (frames already taken
+        are still delivered)."""
         if self.marker is None:
             return None
         delivered = None
@@ -238,6 +248,9 @@ class Tracker:
         if pending and now >= pending[0].t_capture + self.latency - 1e-9:
             delivered = pending.pop(0)
             self._deliver(delivered)
+        if moving and self.skip_while_moving:
+            self._next_frame = math.floor(now * self.rate + 1e-9) + 1
+            return delivered
         if now >= self._next_frame * self.period - 1e-9:
             m = self._capture(self._next_frame, now)
             self._next_frame = math.floor(now * self.rate + 1e-9) + 1

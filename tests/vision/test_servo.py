@@ -130,10 +130,11 @@ def test_gain_must_be_a_fraction():
         PBVS(np.eye(4), np.eye(4), 1.5, 30.0)
 
 
-def test_default_goal_view():
-    """Pre-grasp 0.15 m back from the cube centre, tool z into the face: the marker is
-    0.204 m ahead of the camera and 45 mm below its axis, upright, facing it."""
-    T_d = desired_marker_in_camera(ServoConfig().grip_in_marker(), MOUNT)
+def test_level_goal_view():
+    """Level approach (incline 0): pre-grasp 0.15 m back from the cube centre, tool z
+    into the face: the marker is 0.204 m ahead of the camera and 45 mm below its axis,
+    upright, facing it."""
+    T_d = desired_marker_in_camera(ServoConfig(incline=0.0).grip_in_marker(), MOUNT)
     assert np.allclose(T_d[:3, :3], np.diag([1.0, -1.0, -1.0]))
     assert np.allclose(T_d[:3, 3], [0.0, 0.045, 0.204])
 

@@ -64,9 +64,15 @@ def test_no_render_without_a_pattern():
     tr.select("A", 0.2)
     tr.tick(0.21)
     assert cam.captures == 1
-    tr.select(None, 0.3)
-    tr.tick(0.4)
+    tr.tick(0.3, moving=True)  # blocked in a motion: the program cannot look
     assert cam.captures == 1
+    tr.tick(0.301)
+    assert cam.captures == 1  # frames resume on the clock, at 10 / 30 s
+    tr.tick(0.334)
+    assert cam.captures == 2
+    tr.select(None, 0.4)
+    tr.tick(0.5)
+    assert cam.captures == 2
 
 
 def _view(cube, tcp_pose, noise=1.0, seed=0, frames=20, rate=30.0):
@@ -86,6 +92,7 @@ def _view(cube, tcp_pose, noise=1.0, seed=0, frames=20, rate=30.0):
 
 
 def _goal_tcp(cube, face="-x", incline=0.0):
+    """The servo's goal TCP pose; level by default, the view nearest fronto-parallel."""
     M = cube @ markers.marker_in_cube(face, 0.05)
     return matrix_to_pose(M @ ServoConfig(incline=incline).grip_in_marker())
 
