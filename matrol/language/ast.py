@@ -257,6 +257,8 @@ class EscapeLine:
     code: str
     line: int
     col: int
+    indent: int = field(default=0, compare=False)
+    """Blanks between the `!` and the code: the line's Python indentation."""
 
 
 @dataclass(slots=True)

@@ -508,7 +508,7 @@ class _ToAst(Transformer):
         raw = str(tok)[1:]
         code = _strip_escape_comment(raw)
         lead = len(code) - len(code.lstrip())
-        line = ast.EscapeLine(code.lstrip(), tok.line, tok.column + 1 + lead)
+        line = ast.EscapeLine(code.lstrip(), tok.line, tok.column + 1 + lead, lead)
         return ast.Escape(self._tok(tok), [line])
 
     # -- blocks
@@ -777,12 +777,12 @@ def _merge_escapes(stmts: list) -> list[ast.Stmt]:
 
 
 def _dedent_escape(stmt: ast.Escape) -> None:
-    """Keep the block's relative indentation: strip what all its lines share."""
+    """Keep the block's relative indentation, counted from each line's `!` (so `!` lines
+    may stand at different columns): strip what all its lines share."""
     lines = stmt.lines
-    # Each line was lstripped on its own; recover indentation from the recorded columns.
-    base = min((line.col for line in lines if line.code), default=0)  # `!` lines may be empty
+    base = min((line.indent for line in lines if line.code), default=0)  # `!` may be empty
     for line in lines:
         if line.code:
-            indent = line.col - base
-            line.code = " " * indent + line.code
-            line.col = base
+            extra = line.indent - base
+            line.code = " " * extra + line.code
+            line.col -= extra

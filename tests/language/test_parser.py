@@ -610,3 +610,10 @@ def test_package_reexports_load_lazily():
     code = "import sys, matrol.language.ast; print('lark' in sys.modules, 'numpy' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]
+
+
+def test_escape_block_indentation_counts_from_each_bang():
+    """`!` lines at different columns form one block indented after their `!`."""
+    (esc,) = parse("    ! for i in range(2):\n!     y = i\n", "a.mrl").body
+    assert esc.code == "for i in range(2):\n    y = i"
+    assert [ln.col for ln in esc.lines] == [7, 3]
