@@ -135,6 +135,39 @@ def _size(x) -> np.ndarray:
     return np.array(shape if len(shape) >= 2 else (1, shape[0]) if shape else (1, 1))
 
 
+def _matlab_max(a, b=None):
+    """Matlab max: the largest element of one value, or elementwise of two."""
+    return _item(np.max(a)) if b is None else _item(np.maximum(a, b))
+
+
+def _matlab_min(a, b=None):
+    return _item(np.min(a)) if b is None else _item(np.minimum(a, b))
+
+
+def _matlab_round(x):
+    """Matlab round: halves away from zero (numpy and Python round them to even)."""
+    return _item(np.sign(x) * np.floor(np.abs(x) + 0.5))
+
+
+def _item(x):
+    """A numpy scalar as a Python number (MatRoL scalars are ints and floats)."""
+    if isinstance(x, np.generic) or (isinstance(x, np.ndarray) and x.ndim == 0):
+        return x.item()
+    return x
+
+
+MATLAB_FUNCTIONS: dict[str, object] = {
+    "max": _matlab_max,
+    "min": _matlab_min,
+    "abs": lambda x: _item(np.abs(x)),
+    "sum": lambda x: _item(np.sum(x)),
+    "round": _matlab_round,
+}
+"""Names whose Matlab meaning differs from Python's. A MatRoL expression calling one of
+them gets the Matlab function (the compiler writes `__m_fn_max`); a `!` escape, being
+Python, keeps Python's."""
+
+
 BUILTINS: dict[str, object] = {
     "np": np,
     "pi": math.pi,
@@ -187,5 +220,6 @@ def make_namespace(arm) -> dict:
     ns.update(BUILTINS)
     ns.update(_EXTRA)
     ns.update(OPERATORS)
+    ns.update({f"__m_fn_{name}": fn for name, fn in MATLAB_FUNCTIONS.items()})
     ns["robot"] = RobotView(arm)
     return ns

@@ -24,6 +24,9 @@ _BINARY = {
 }
 _COMPARE = {"==": "==", "~=": "!=", "<": "<", "<=": "<=", ">": ">", ">=": ">="}
 
+MATLAB_NAMES = frozenset({"max", "min", "abs", "sum", "round"})
+"""Called from MatRoL these mean what they mean in Matlab (runtime.builtins.MATLAB_FUNCTIONS)."""
+
 FRAME_FN = "__m_frame"
 HERE_FN = "__m_here"
 
@@ -61,6 +64,9 @@ def to_python(expr: ast.Expr) -> str:
             return f"__m_colon({to_python(start)}, {step_src}, {to_python(stop)})"
         case ast.Transpose(operand=operand):
             return f"__m_t({to_python(operand)})"
+        case ast.Call(func=ast.Name(id=name), args=args) if name in MATLAB_NAMES:
+            inner = "".join(to_python(a) + ", " for a in args)
+            return f"__m_fn_{name}({inner})"
         case ast.Call(func=func, args=args):
             inner = "".join(to_python(a) + ", " for a in args)
             return f"__m_call({to_python(func)}, ({inner}))"
