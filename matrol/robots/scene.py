@@ -18,8 +18,8 @@ sets the physics options itself (step, integrator, friction cone, sleeping).
 Default scene geometry (base frame = world, z up, m). The listing's FRAME 1 =
 [0 0 1.1 | 0.707 0 0.707 0] turns the tool z axis to +x, horizontal, 1.1 m up; the camera
 looks along it from 45 mm above, so the cubes lie ahead and below: table top 0.95, cube
-centres in x 0.45..0.68, |y| <= 0.18, 11 to 21 deg below the camera axis (half the
-vertical field of view is 25 deg) and within 21 deg of it sideways. The arm starts at
+centres in x 0.45..0.62, |y| <= 0.18, 14 to 18 deg below the camera axis (half the
+vertical field of view is 25 deg) and within 19 deg of it sideways. The arm starts at
 FRAME 1 (READY_Q): the model's home posture, tool forward and down at x 0.58, z 0.71,
 lies inside the space the cube table needs. FRAME 2 = [-0.393 0 0.85 | same] releases
 the held cube behind the robot with its centre 0.85 m up: the drop shelf's top is
@@ -62,7 +62,7 @@ CUBE_DENSITY = 600.0  # kg/m^3, wood: 75 g a cube
 CUBE_TABLE_TOP = 0.95
 CUBE_TABLE_X = (0.38, 0.92)  # near and far edges
 CUBE_TABLE_Y = 0.35  # half width
-CUBE_REGION_X = (0.45, 0.68)  # cube centres are drawn here
+CUBE_REGION_X = (0.45, 0.62)  # cube centres are drawn here
 CUBE_REGION_Y = 0.18
 CUBE_MIN_DISTANCE = 0.10
 """Centre to centre, m: an open finger (59 mm from the grasped cube's centre) clears a
