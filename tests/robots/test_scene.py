@@ -268,10 +268,11 @@ def test_frame_1_sees_the_cubes_and_their_markers(seed: int) -> None:
         assert len(found) >= 2, found
         for c, i in zip(corners, ids.ravel(), strict=True):
             cube = next(cb for cb in scene.cubes if cb.letter == markers.letter_of(int(i)))
-            errors = [
+            errors = sorted(
                 np.abs(c[0] - _project(K, T_cam, _marker_corners(cube.pose, f))).max()
                 for f in markers.FACES
-            ]
-            assert min(errors) < 2.0  # the other faces are tens of pixels off
+            )
+            # A few px on the grazing top faces; the other faces are tens of px off.
+            assert errors[0] < 4.0 and errors[0] < 0.2 * errors[1]
     finally:
         backend.close()
