@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from matrol.motion.controller import TaskController
 from matrol.motion.pose import as_pose
-from matrol.motion.rotations import matrix_to_quat
+from matrol.motion.rotations import matrix_to_quat, quat_to_matrix, rotation_log
 from matrol.motion.timing import TimingLaw, make_timing
 from matrol.motion.trajectory import Brake, CartesianLimits, CartesianLine, JointLine
 from matrol.robots.backend import Backend
@@ -36,6 +36,11 @@ NULLMOVE_TIMEOUT_S = 20.0
 """How long a NULLMOVE may take beyond its ramp to converge (a posture may never)."""
 NULLMOVE_GAIN = 3.0
 """1/s: a NULLMOVE joint closes its error with this time constant (before speed limits)."""
+
+PATH_SAMPLES = 8
+"""Points of a Cartesian MOVE at which the joint speeds it needs are checked."""
+JOINT_SPEED_MARGIN = 0.9
+"""A planned move uses at most this fraction of any joint's speed limit."""
 
 TIMING_LAWS = ("trapezoid", "quintic", "minjerk")
 INTERPOLATIONS = ("cartesian", "joint")
@@ -144,7 +149,42 @@ class Arm:
             self.x_d[:] = goal
         else:
             self._joint = None
-            self._cart = CartesianLine(start, goal, self.timing, self.speed, self.acc, self.limits)
+            line = CartesianLine(start, goal, self.timing, self.speed, self.acc, self.limits)
+            slow = self._joint_speed_excess(line)
+            if slow > 1.0:  # the joints cannot follow: the same line, slower, stays in time
+                line = CartesianLine(start, goal, self.timing, self.speed / slow,
+                                     self.acc / slow, self.limits)  # fmt: skip
+            self._cart = line
+
+    def _joint_speed_excess(self, line: CartesianLine) -> float:
+        """How many times too fast for the joint speed limits `line` is at its peak.
+
+        Along the straight line the TCP twist is s_dot tau, tau = [p1 - p0; theta u]. The
+        joints are followed along the path by resolved rates (q += Jbar e, the weighted
+        minimum-norm motion the controller makes, without its slow null-space term), and at
+        each of PATH_SAMPLES points Jbar tau s_dot_peak is compared with qd_max. Above 1: slow down
+        by that factor."""
+        duration = line.duration
+        if duration <= 0.0:
+            return 0.0
+        timing = line.timing
+        peak_sd = max(timing.sample(duration * k / 40)[1] for k in range(41))
+        x_d, xd_d, err = np.zeros(7), np.zeros(6), np.zeros(6)
+        model = self.model
+        q = self.backend.q.copy()
+        worst = 0.0
+        for k in range(1, PATH_SAMPLES + 1):
+            t = duration * (k - 0.5) / PATH_SAMPLES  # mid-interval: s_dot > 0 there
+            line.sample(t, x_d, xd_d)
+            for _ in range(2):
+                p, R = model.fk(q)
+                err[:3] = x_d[:3] - p
+                err[3:] = rotation_log(quat_to_matrix(x_d[3:]) @ R.T)
+                q += self.controller.joint_rates(model.tcp_jacobian(q), err)
+            tau = xd_d / timing.sample(t)[1]
+            rates = self.controller.joint_rates(model.tcp_jacobian(q), tau)
+            worst = max(worst, float(np.max(np.abs(rates) / model.qd_max)))
+        return worst * peak_sd / JOINT_SPEED_MARGIN
 
     def set_target(self, pose: Array) -> None:
         """Track `pose` from now on (a servo setpoint: no trajectory, no settling)."""

@@ -248,6 +248,12 @@ class TaskController:
         self.qd[j] += c
         return self._limit(q)
 
+    def joint_rates(self, jacobian: Array, twist: Array) -> Array:
+        """Jbar twist (Eq. 3, undamped) at a given Jacobian: what the task term asks of the
+        joints. For planning, not the tick."""
+        jw = jacobian * self._w_inv
+        return jw.T @ np.linalg.solve(jw @ jacobian.T, twist)
+
     # --- joint space -------------------------------------------------------------------
 
     def compute_joint(self, q: Array, q_d: Array, qd_d: Array) -> Array:

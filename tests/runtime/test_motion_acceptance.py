@@ -215,8 +215,8 @@ def test_rotation_in_place_duration_matches_the_angular_trapezoid():
     turn = 0.8  # rad about base z, through the tool point
     source = (
         f"FRAME 1 = {frame(F1)}\nFRAME 2 = 1 + [0 0 0 0 0 {turn}]\nMOVE 1\n"
-        "SPEED 0.3\nACC 0.4\nMOVE 2\n"
-    )
+        "SPEED 0.15\nACC 0.4\nMOVE 2\n"
+    )  # slow enough for joint 1 (a turn about base z swings the wrist round the TCP)
     trace = traced(source)
     assert trace.run.status == "ok", trace.run.error
     idx = trace.during(6)
@@ -225,7 +225,7 @@ def test_rotation_in_place_duration_matches_the_angular_trapezoid():
     positions = np.linalg.norm(trace.tcp[idx, :3] - goal[:3], axis=1)
     assert positions.max() < LINE_TOL  # it turns in place
     tol = math.radians(0.02)
-    w, alpha = 0.3 * model.w_max, 0.4 * model.alpha_max
+    w, alpha = 0.15 * model.w_max, 0.4 * model.alpha_max
     planned = trapezoid_duration(turn, w, alpha)
     reached = idx[np.argmax(angles < tol)]
     measured = trace.t[reached] - trace.t[idx[0] - 1]
@@ -233,18 +233,18 @@ def test_rotation_in_place_duration_matches_the_angular_trapezoid():
     assert abs(measured - expected) < DURATION_TOL * planned, (measured, expected)
 
 
-def test_joint_limits_slow_a_fast_sideways_move_but_keep_its_line():
-    """Documents a limit of the planner: SPEED 0.5 sideways at FRAME 1 asks joint 1 for
-    more than its 1 rad/s. The controller scales all joints together, so the TCP keeps
-    the straight line and the final pose, but the move takes far longer than planned."""
-    goal = (0.5, 0.2, 0.8, 0.7071, 0.0, 0.7071, 0.0)
-    trace, idx = _line_move(F1, goal, 0.5, 1.0)
-    assert trace.run.arm.max_joint_speed_ratio == pytest.approx(1.0)
+def test_a_move_too_fast_for_the_joints_is_slowed_and_keeps_its_time_plan():
+    """SPEED 1 sideways at FRAME 1 would ask joint 1 for more than its 1 rad/s. The
+    planner checks the joint rates along the line and stretches the move instead: no
+    joint saturates, the TCP keeps the straight line and stays on its (slower) plan."""
+    goal = (0.5, 0.4, 0.8, 0.7071, 0.0, 0.7071, 0.0)
+    trace, idx = _line_move(F1, goal, 1.0, 1.0)
+    assert trace.run.arm.max_joint_speed_ratio < 0.95
     p0, p1 = trace.tcp[idx[0] - 1, :3], np.array(goal[:3])
     u = (p1 - p0) / np.linalg.norm(p1 - p0)
     d = trace.tcp[idx, :3] - p0
     assert np.linalg.norm(d - np.outer(d @ u, u), axis=1).max() < LINE_TOL
-    planned = trapezoid_duration(0.2, 0.5 * _model().v_max, 1.0 * _model().a_max)
+    planned = trapezoid_duration(0.4, _model().v_max, _model().a_max)
     assert trace.t[idx[-1]] - trace.t[idx[0] - 1] > 1.2 * planned
 
 
