@@ -184,6 +184,13 @@ class MujocoBackend:
         self._peak_tracking_joint = -1
         self._peak_tracking_time = 0.0
         self.peak_speed_ratio = 0.0
+        self.arm_contact_ticks = 0
+        self._first_arm_contact: dict | None = None
+        # The arm: the bodies of the tree that carries the tool, less the tool itself.
+        tool = {root, *(int(m.body(b).id) for b in sc.FINGER_BODIES)}
+        tree = m.body_rootid[root]
+        arm = {b for b in range(m.nbody) if m.body_rootid[b] == tree and b not in tool}
+        self._arm_geom = np.array([int(b) in arm for b in m.geom_bodyid])
         self._inv_qd_max = 1.0 / model.qd_max
         self._viewer = _Viewer(m, d) if view else None
         if q0 is None:
@@ -241,6 +248,8 @@ class MujocoBackend:
         ratio = float(err.max())
         if ratio > self.peak_speed_ratio:
             self.peak_speed_ratio = ratio
+        if d.ncon:
+            self._watch_arm_contacts()
         if self._viewer is not None:
             self._viewer.sync(self.time)
         if force > self.max_force:
@@ -278,6 +287,8 @@ class MujocoBackend:
                 ),
                 "max_velocity_tracking_error_time_s": self._peak_tracking_time,
                 "max_measured_joint_speed_ratio": self.peak_speed_ratio,
+                "arm_contact_ticks": self.arm_contact_ticks,
+                "first_arm_contact": self._first_arm_contact,
             },
             "physics": {
                 "timestep_s": float(self.mj_model.opt.timestep),
@@ -325,6 +336,23 @@ class MujocoBackend:
         np.subtract(w[:3], lp, out=df)
         df *= self._alpha
         lp += df
+
+    def _watch_arm_contacts(self) -> None:
+        """Count the periods in which an arm link (not the tool, whose contacts the wrist
+        sensor sees) touches anything: a collision the protective stop cannot feel."""
+        d = self.mj_data
+        pairs = d.contact.geom
+        hit = self._arm_geom[pairs]
+        if not hit.any():
+            return
+        self.arm_contact_ticks += 1
+        if self._first_arm_contact is None:
+            m = self.mj_model
+            i = int(hit.any(axis=1).argmax())
+            self._first_arm_contact = {
+                "time_s": self.time,
+                "geoms": [m.geom(int(g)).name for g in pairs[i]],
+            }
 
     def finger_opening(self) -> float:
         """Measured distance between the pads, m."""

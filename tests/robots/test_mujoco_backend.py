@@ -288,3 +288,19 @@ def test_conformance_programs_reach_their_frames_under_physics(model, path: Path
     assert limits["joint_limit_violations"] == 0
     assert limits["max_joint_speed_ratio"] <= 1.0 + 1e-9
     assert limits["max_measured_joint_speed_ratio"] <= 1.0 + 1e-3
+
+
+def test_arm_link_contacts_are_reported(model: RobotModel) -> None:
+    """A link touching the world is invisible to the wrist sensor: the report counts it."""
+    b = _backend(model, "placed", poses={"A": [0.8, 0.3, 0.325]})
+    for _ in range(50):
+        b.step(np.zeros(7))
+    assert b.report_fields()["limits"]["arm_contact_ticks"] == 0
+    # A cube dropped onto the forearm at home.
+    b = _backend(model, "placed", poses={"A": [0.2, 0.0, 0.9]})
+    for _ in range(200):
+        b.step(np.zeros(7))
+    limits = b.report_fields()["limits"]
+    assert limits["arm_contact_ticks"] > 0
+    first = limits["first_arm_contact"]
+    assert "cube_A" in first["geoms"] and first["time_s"] > 0.0
