@@ -62,9 +62,11 @@ Array = NDArray[np.float64]
 AMBIGUITY_RATIO = 1.5
 """The worse IPPE solution is rejected outright when its RMS reprojection error exceeds
 this factor times the better one's (plus AMBIGUITY_SLACK_PX); otherwise the prior decides."""
-AMBIGUITY_SLACK_PX = 0.05
-"""Reprojection-error difference (px) below which two solutions are indistinguishable:
-about the corner noise of a subpixel-refined ArUco corner on a noisy image."""
+AMBIGUITY_SLACK_PX = 0.3
+"""Reprojection-error margin (px) within which two solutions count as indistinguishable.
+On a 30 px marker seen from the observation pose with camera noise, the wrong solution
+(its normal 30 deg off) fitted the corners at 0.11 px and the right one at 0.30 px: the
+image cannot decide there, the prior must."""
 
 
 MIN_MARKER_DISTANCE_RATE = 0.05
