@@ -7,8 +7,17 @@ wrist sensor, no rendering. Goal: at least 10.
 
 render_ms: one 640x480 wrist-camera frame (mujoco.Renderer, MUJOCO_GL=egl on software
 Mesa here), median of --frames after a warm-up; detect_ms: marker detection on that frame
-(matrol.vision.detect, when present). Prints human lines, then LAST a JSON line
-{"realtime_factor_no_camera", "render_ms", "detect_ms", ...} for CI.
+(matrol.vision.detect, when present).
+
+realtime_factor_listing: simulated over wall seconds of the paper's listing
+(programs/visual_servo.mrl, default scene, seed 0) with the wrist camera at 30 Hz and
+camera noise on: servo, grasp and put, whatever the run's outcome (its status is
+reported beside it). Goal: at least 1.5 on 2 cores. detect_pose_ms: that run's per-frame
+cost of noise, detection, edge refinement and pose (matrol.vision.tracker), median and
+p95; goal at most 5 ms.
+
+Prints human lines, then LAST a JSON line {"realtime_factor_no_camera", "render_ms",
+"detect_ms", "realtime_factor_listing", ...} for CI.
 
     MUJOCO_GL=egl python benchmarks/bench_sim.py [--repeat K] [--frames N]
 """
@@ -94,6 +103,36 @@ def frame_costs(frames: int) -> tuple[float, float, float | None]:
     return first, statistics.median(renders), detect
 
 
+def realtime_factor_listing(seed: int = 0) -> dict:
+    """The listing with the camera: simulated/wall, the run's status and frame costs."""
+    from pathlib import Path
+
+    from matrol.language.loader import load_program
+    from matrol.robots import create_backend
+    from matrol.runtime.runner import Run, RunOptions
+
+    listing = Path(__file__).resolve().parents[1] / "programs" / "visual_servo.mrl"
+    backend = create_backend("mujoco", rate_hz=1000.0, scene="default", seed=seed)
+    run = Run(load_program(listing), backend, RunOptions(seed=seed, max_time=60))
+    start = time.perf_counter()
+    status = run.execute()
+    wall = time.perf_counter() - start
+    camera = run.vision.camera_stats() if run.vision is not None else {}
+    backend.close()
+    return {
+        "realtime_factor_listing": round(backend.time / wall, 2),
+        "listing_status": status,
+        "listing_simulated_s": round(backend.time, 3),
+        "listing_frames": camera.get("frames"),
+        "detect_pose_ms": None
+        if camera.get("detect_ms_median") is None
+        else round(camera["detect_ms_median"], 2),
+        "detect_pose_p95_ms": None
+        if camera.get("detect_ms_p95") is None
+        else round(camera["detect_ms_p95"], 2),
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeat", type=int, default=3, help="program runs (best kept)")
@@ -111,6 +150,12 @@ def main() -> None:
     # At the paper's 30 Hz camera, a simulated second costs 1/rtf s plus 30 frames.
     with_camera = 1.0 / (1.0 / rtf + 30 * (render + (detect or 0.0)) / 1000)
     print(f"so with the camera at 30 Hz: about {with_camera:.1f}x real time")
+    listing = realtime_factor_listing()
+    print(
+        f"the listing with the camera: {listing['listing_simulated_s']:.1f} s simulated at "
+        f"{listing['realtime_factor_listing']:.2f}x real time ({listing['listing_status']}), "
+        f"detection + pose {listing['detect_pose_ms']} ms a frame"
+    )
     print(
         json.dumps(
             {
@@ -120,6 +165,7 @@ def main() -> None:
                 "first_frame_ms": round(first, 1),
                 "realtime_factor_camera_30hz": round(with_camera, 2),
                 "simulated_s": round(sim, 3),
+                **listing,
             }
         )
     )
