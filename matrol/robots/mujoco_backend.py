@@ -189,8 +189,12 @@ class MujocoBackend:
         # The arm: the bodies of the tree that carries the tool, less the tool itself.
         tool = {root, *(int(m.body(b).id) for b in sc.FINGER_BODIES)}
         tree = m.body_rootid[root]
-        arm = {b for b in range(m.nbody) if m.body_rootid[b] == tree and b not in tool}
-        self._arm_geom = np.array([int(b) in arm for b in m.geom_bodyid])
+        arm = sorted(b for b in range(m.nbody) if m.body_rootid[b] == tree and b not in tool)
+        if arm != list(range(arm[0], arm[-1] + 1)):
+            raise ValueError("the scene must number the arm's bodies consecutively")
+        self._arm_geom = np.isin(m.geom_bodyid, arm)
+        # Contact forces on the arm's bodies (MuJoCo fills cfrc_ext with the sensors).
+        self._arm_ext = d.cfrc_ext[arm[0] : arm[-1] + 1]
         self._inv_qd_max = 1.0 / model.qd_max
         self._viewer = _Viewer(m, d) if view else None
         if q0 is None:
@@ -248,8 +252,8 @@ class MujocoBackend:
         ratio = float(err.max())
         if ratio > self.peak_speed_ratio:
             self.peak_speed_ratio = ratio
-        if d.ncon:
-            self._watch_arm_contacts()
+        if self._arm_ext.any():
+            self._arm_contact()
         if self._viewer is not None:
             self._viewer.sync(self.time)
         if force > self.max_force:
@@ -337,22 +341,21 @@ class MujocoBackend:
         df *= self._alpha
         lp += df
 
-    def _watch_arm_contacts(self) -> None:
-        """Count the periods in which an arm link (not the tool, whose contacts the wrist
-        sensor sees) touches anything: a collision the protective stop cannot feel."""
-        d = self.mj_data
-        pairs = d.contact.geom
-        hit = self._arm_geom[pairs]
-        if not hit.any():
-            return
+    def _arm_contact(self) -> None:
+        """An arm link (not the tool, whose contacts the wrist sensor sees) felt a contact
+        force this period: a collision the protective stop cannot feel. Counted, and the
+        first one named."""
         self.arm_contact_ticks += 1
-        if self._first_arm_contact is None:
-            m = self.mj_model
-            i = int(hit.any(axis=1).argmax())
-            self._first_arm_contact = {
-                "time_s": self.time,
-                "geoms": [m.geom(int(g)).name for g in pairs[i]],
-            }
+        if self._first_arm_contact is not None:
+            return
+        m, d = self.mj_model, self.mj_data
+        for g1, g2 in d.contact.geom:
+            if self._arm_geom[g1] or self._arm_geom[g2]:
+                self._first_arm_contact = {
+                    "time_s": self.time,
+                    "geoms": [m.geom(int(g1)).name, m.geom(int(g2)).name],
+                }
+                return
 
     def finger_opening(self) -> float:
         """Measured distance between the pads, m."""
