@@ -259,7 +259,7 @@ def build_scene(
     if poses and name != "placed":
         raise ValueError("cube poses are stated only in scene 'placed'")
     if name == "placed":
-        poses = poses or {}
+        poses = {k.upper(): v for k, v in (poses or {}).items()}  # FRAME cube_a is cube A
         letters = normalise_letters("".join(k[0] for k in poses) if cubes is None else cubes)
         cube_list = placed_cubes(letters, poses)
     elif name == "default":

@@ -116,7 +116,7 @@ def test_scenes_compile_with_their_parameters() -> None:
     m = default.model
     for name in ("cube_A", "cube_B", "cube_A_2", "cube_table", "drop_shelf"):
         assert m.body(name).id > 0
-    placed = sc.build_scene("placed", poses={"A": [0.5, 0.0, 0.325]})
+    placed = sc.build_scene("placed", poses={"a": [0.5, 0.0, 0.325]})
     assert placed.letters == "A" and placed.parameters()["table_height"] == sc.BENCH_TOP
     assert placed.start_q is None and default.start_q is not None
     empty = sc.build_scene("empty")
