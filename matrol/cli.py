@@ -453,7 +453,17 @@ def _run_view(run, args):
     if args.quiet:
         return _NoView()
     view = live.LiveView(run) if sys.stderr.isatty() else live.ProgressLines(run)
-    run.scheduler.after_tick = view.after_tick
+    # Join the hook already there (the wrist camera's tracker ticks through it).
+    previous = run.scheduler.after_tick
+    if previous is None:
+        run.scheduler.after_tick = view.after_tick
+    else:
+
+        def both() -> None:
+            previous()
+            view.after_tick()
+
+        run.scheduler.after_tick = both
     return view
 
 
