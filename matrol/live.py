@@ -42,12 +42,12 @@ def _servo_errors(run: Run) -> str:
 class LiveView:
     """The rich panel; `start()` before the run, `stop()` after."""
 
-    def __init__(self, run: Run, stream: TextIO = sys.stderr) -> None:
+    def __init__(self, run: Run, stream: TextIO | None = None) -> None:
         from rich.console import Console
         from rich.live import Live
 
         self.run = run
-        self._console = Console(file=stream)
+        self._console = Console(file=sys.stderr if stream is None else stream)
         self._live = Live(console=self._console, auto_refresh=False, transient=True)
         self._ticks = 0
         self._last = 0.0
@@ -88,9 +88,10 @@ class LiveView:
 class ProgressLines:
     """Plain progress for logs and pipes: one line per simulated second."""
 
-    def __init__(self, run: Run, stream: TextIO = sys.stderr) -> None:
+    def __init__(self, run: Run, stream: TextIO | None = None) -> None:
         self.run = run
-        self.stream = stream
+        # The stderr of now, not of import time (a test's captured stream may be closed).
+        self.stream = sys.stderr if stream is None else stream
         self._next = PROGRESS_EVERY_S
 
     def after_tick(self) -> None:
@@ -116,9 +117,10 @@ class ProgressLines:
 class Trace:
     """--trace: each executed statement with its simulated time."""
 
-    def __init__(self, run: Run, stream: TextIO = sys.stderr) -> None:
+    def __init__(self, run: Run, stream: TextIO | None = None) -> None:
         self.run = run
-        self.stream = stream
+        # The stderr of now, not of import time (a test's captured stream may be closed).
+        self.stream = sys.stderr if stream is None else stream
 
     def __call__(self, op: Op) -> None:
         run = self.run
