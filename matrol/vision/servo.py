@@ -57,24 +57,31 @@ from numpy.typing import NDArray
 Array = NDArray[np.float64]
 
 
+def _vee_half(R: Array) -> Array:
+    """(R - R^T)^vee / 2 = sin(angle) axis."""
+    return 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+
+
 def rotation_angle(R: Array) -> float:
-    """The rotation angle of R, rad, in [0, pi]."""
+    """The rotation angle of R, rad, in [0, pi]: atan2(sin, cos), accurate at 0 too
+    (acos of the trace loses every angle below 1e-8)."""
     c = 0.5 * (float(R[0, 0] + R[1, 1] + R[2, 2]) - 1.0)
-    return math.acos(min(1.0, max(-1.0, c)))
+    return math.atan2(float(np.linalg.norm(_vee_half(R))), c)
 
 
 def rotation_log(R: Array) -> Array:
     """Rotation vector (axis times angle) of R, robust near 0 and pi."""
+    v = _vee_half(R)
+    sin = float(np.linalg.norm(v))
     angle = rotation_angle(R)
-    if angle < 1e-9:
-        return np.zeros(3)
     if angle > math.pi - 1e-6:
         # Near pi the antisymmetric part vanishes: take the axis from R + I.
         M = R + np.eye(3)
         col = M[:, int(np.argmax(np.diag(M)))]
         return angle * col / np.linalg.norm(col)
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    return (angle / (2.0 * math.sin(angle))) * w
+    if sin < 1e-300:
+        return np.zeros(3)
+    return (angle / sin) * v
 
 
 def rotation_exp(w: Array) -> Array:

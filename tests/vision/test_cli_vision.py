@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 from matrol.cli import main
 
+os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering, headless
 LISTING = Path(__file__).resolve().parents[2] / "programs" / "visual_servo.mrl"
 
 

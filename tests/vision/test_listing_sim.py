@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering, headless
 pytestmark = pytest.mark.slow
 
 SEEDS = range(int(os.environ.get("MATROL_SEEDS", "3")))
