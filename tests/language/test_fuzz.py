@@ -7,49 +7,18 @@ strategies live in tests/language/strategies.py for other fuzz tests to reuse.
 
 from __future__ import annotations
 
-import contextlib
 import json
-import signal
-from datetime import timedelta
 
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 
 from matrol.language.diagnostics import CODES, Diagnostic, MatrolError
 from matrol.language.lint import lint, lint_source
 from matrol.language.parser import parse
+from tests.fuzz_support import fuzz_settings, time_limit
 from tests.language.strategies import CORPUS, any_programs, matrol_programs, mutated_programs
 
 HANG_S = 20
 """Wall-clock limit per example: a hang fails the test instead of stalling CI."""
-
-
-def fuzz_settings(examples: int):
-    return settings(
-        max_examples=examples,
-        deadline=timedelta(seconds=5),
-        derandomize=True,
-        database=None,
-        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
-    )
-
-
-@contextlib.contextmanager
-def time_limit(seconds: float):
-    """Raise TimeoutError if the body runs longer (where SIGALRM exists)."""
-    if not hasattr(signal, "setitimer"):
-        yield
-        return
-
-    def expire(signum, frame):
-        raise TimeoutError(f"no result after {seconds} s: a hang")
-
-    previous = signal.signal(signal.SIGALRM, expire)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, previous)
 
 
 def check_diagnostics(diags: list[Diagnostic], source: str) -> None:

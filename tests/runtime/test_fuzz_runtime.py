@@ -15,16 +15,13 @@ CPU; `pytest --hypothesis-show-statistics` shows how they ended (ok, R001, R003,
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import json
 import math
-import signal
-from datetime import timedelta
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, event, given, settings
+from hypothesis import event, given
 from hypothesis import strategies as st
 from strategies_runtime import mutated_runnable_programs, runnable_programs
 
@@ -33,6 +30,8 @@ from matrol.language.loader import load_program
 from matrol.robots.kinematic import KinematicBackend
 from matrol.robots.model import RobotModel
 from matrol.runtime.runner import Run, RunOptions
+from tests.fuzz_support import fuzz_settings as _fuzz_settings
+from tests.fuzz_support import time_limit
 
 try:  # the lint engineer's module; the pipeline runs without it
     from matrol.language.lint import lint
@@ -53,32 +52,7 @@ def _model() -> RobotModel:
 
 
 def fuzz_settings(examples: int):
-    return settings(
-        max_examples=examples,
-        deadline=timedelta(seconds=10),
-        derandomize=True,
-        database=None,
-        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
-    )
-
-
-@contextlib.contextmanager
-def time_limit(seconds: float):
-    """Raise TimeoutError if the body runs longer than `seconds` (where SIGALRM exists)."""
-    if not hasattr(signal, "setitimer"):
-        yield
-        return
-
-    def expire(signum, frame):
-        raise TimeoutError(f"no result after {seconds} s: a hang")
-
-    previous = signal.signal(signal.SIGALRM, expire)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, previous)
+    return _fuzz_settings(examples, deadline_s=10)
 
 
 def _check_span(diag, source: str) -> None:
