@@ -20,27 +20,18 @@ import json
 import math
 
 import numpy as np
-import pytest
 from hypothesis import event, given
-from hypothesis import strategies as st
 from strategies_runtime import mutated_runnable_programs, runnable_programs
 
 from matrol.language.diagnostics import CODES, MatrolError
+from matrol.language.lint import lint
 from matrol.language.loader import load_program
 from matrol.robots.kinematic import KinematicBackend
 from matrol.robots.model import RobotModel
 from matrol.runtime.runner import Run, RunOptions
 from tests.fuzz_support import fuzz_settings as _fuzz_settings
 from tests.fuzz_support import time_limit
-
-try:  # the lint engineer's module; the pipeline runs without it
-    from matrol.language.lint import lint
-except ImportError:  # pragma: no cover - lint lands separately
-    lint = None
-try:
-    from tests.language.strategies import any_programs
-except ImportError:  # pragma: no cover
-    any_programs = None
+from tests.language.strategies import any_programs
 
 MAX_TIME = 0.3
 HANG_S = 20.0
@@ -72,9 +63,8 @@ def run_pipeline(source: str) -> str:
                 _check_span(d, source)
             exc.render()
             return "load:" + exc.diagnostics[0].code
-        if lint is not None:
-            for d in lint(program, check_reach=False):
-                _check_span(d, source)
+        for d in lint(program, check_reach=False):
+            _check_span(d, source)
         try:
             run = Run(program, KinematicBackend(_model()), RunOptions(max_time=MAX_TIME))
         except MatrolError as exc:  # a `!` block that is not Python, a reserved name
@@ -112,9 +102,8 @@ def test_mutated_programs_end_in_a_diagnostic(source):
     event(run_pipeline(source))  # the mix shows with --hypothesis-show-statistics
 
 
-@pytest.mark.skipif(any_programs is None, reason="tests/language/strategies.py is absent")
 @fuzz_settings(400)
-@given(any_programs() if any_programs is not None else st.just(""))
+@given(any_programs())
 def test_grammar_programs_end_in_a_diagnostic(source):
     """The language fuzz's programs (valid along the grammar, and mutated) run too."""
     event(run_pipeline(source))  # the mix shows with --hypothesis-show-statistics
