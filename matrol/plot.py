@@ -3,7 +3,8 @@
 One figure, four panels: joint positions against their limits, joint speeds against
 theirs (as fractions, so the seven joints share one axis), the TCP path seen from
 above and from the side (actual and desired), and the TCP tracking error against
-time. The log is the CSV `matrol run --log` writes (matrol.runtime.runner._CsvLog).
+time; `run --plot` adds the servo errors (the paper's Fig. 7) when the run servoed.
+The log is the CSV `matrol run --log` writes (matrol.runtime.runner._CsvLog).
 PNG or SVG, from the output file's suffix. matplotlib is imported only here.
 """
 
@@ -41,8 +42,11 @@ def read_log(path: Path) -> dict[str, np.ndarray]:
     return {name: data[:, i] for i, name in enumerate(header)}
 
 
-def plot_log(log: dict[str, np.ndarray], out: Path, robot: str = "pa10") -> Path:
-    """Draw the four panels of a run log into `out` (.png or .svg)."""
+def plot_log(
+    log: dict[str, np.ndarray], out: Path, robot: str = "pa10", servo_episodes=None
+) -> Path:
+    """Draw the four panels of a run log into `out` (.png or .svg); with servo episodes
+    (matrol.vision.session.Episode) a third row holds the paper's Fig. 7."""
     if out.suffix.lower() not in FORMATS:
         raise PlotError(f"plot format {out.suffix or '(none)'} not supported; use .png or .svg")
     import matplotlib
@@ -55,8 +59,16 @@ def plot_log(log: dict[str, np.ndarray], out: Path, robot: str = "pa10") -> Path
     model = RobotModel.load(robot)
     t = log["t"]
     n = model.nq
-    fig, axes = plt.subplots(2, 2, figsize=(12, 8), constrained_layout=True)
-    ax_q, ax_qd, ax_path, ax_err = axes.ravel()
+    rows = 3 if servo_episodes else 2
+    fig, axes = plt.subplots(rows, 2, figsize=(12, 4 * rows), constrained_layout=True)
+    ax_q, ax_qd, ax_path, ax_err = axes.ravel()[:4]
+    if servo_episodes:
+        from matrol.vision.plot import draw_episodes
+
+        draw_episodes(axes[2, 0], axes[2, 1], servo_episodes)
+        axes[2, 0].set_title("visual servoing: position error (cf. Nemec 2010, Fig. 7)")
+        axes[2, 1].set_title("visual servoing: orientation error")
+        axes[2, 0].set_xlabel("time since the servo started [s]")
 
     for i in range(n):
         span = model.q_max[i] - model.q_min[i]

@@ -22,6 +22,17 @@ def plot_episodes(episodes, path: str | Path, title: str | None = None) -> Path:
     import matplotlib.pyplot as plt
 
     fig, (ax_p, ax_o) = plt.subplots(2, 1, sharex=True, figsize=(7.0, 5.5))
+    draw_episodes(ax_p, ax_o, episodes)
+    fig.suptitle(title or "Tracking errors during visual servoing (cf. Nemec 2010, Fig. 7)")
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def draw_episodes(ax_p, ax_o, episodes) -> None:
+    """Fig. 7's two panels on the given axes: position (mm) and orientation (deg) error."""
     floor_mm, floor_deg = 1e-2, 1e-2  # keep exact zeros visible on the log axes
     for i, ep in enumerate(episodes):
         colour = f"C{i % 10}"
@@ -50,9 +61,3 @@ def plot_episodes(episodes, path: str | Path, title: str | None = None) -> Path:
     else:
         ax_p.text(0.5, 0.5, "no servo episode in this run", transform=ax_p.transAxes,
                   ha="center")  # fmt: skip
-    fig.suptitle(title or "Tracking errors during visual servoing (cf. Nemec 2010, Fig. 7)")
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
