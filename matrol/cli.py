@@ -26,6 +26,7 @@ RUN_EXAMPLES = """examples:
   matrol run prog.mrl --set word=MATROL --max-time 60
   matrol run prog.mrl --seed 7 --cubes MATROL --report run.json
   matrol run pick.mrl --scene placed --max-force 40
+  matrol run prog.mrl --record run.mp4 --record-inset
 """
 REPL_EXAMPLES = """examples:
   matrol repl --sim
@@ -117,6 +118,19 @@ def build_parser() -> argparse.ArgumentParser:
         help="protective stop: wrist force limit in newtons (default 60)",
     )
     run.add_argument("--view", action="store_true", help="open MuJoCo's viewer (needs a display)")
+    run.add_argument(
+        "--record", type=Path, metavar="FILE.mp4|.gif",
+        help="film the run from a scene camera, offscreen (mujoco backend)",
+    )  # fmt: skip
+    run.add_argument(
+        "--record-fps", type=float, metavar="N",
+        help="video frames per simulated second (default 25)",
+    )  # fmt: skip
+    run.add_argument("--record-size", metavar="WxH", help="video size (default 640x480)")
+    run.add_argument(
+        "--record-inset", action="store_true",
+        help="show the wrist camera's picture in a corner of the video",
+    )  # fmt: skip
     run.add_argument("--quiet", action="store_true", help="print nothing but errors")
     run.add_argument(
         "--trace", action="store_true", help="print each executed statement with its time"
@@ -362,6 +376,7 @@ def cmd_run(args) -> int:
         raise UsageError(f"--camera-rate must be positive, got {args.camera_rate:g}")
     if not args.camera_noise >= 0:
         raise UsageError(f"--camera-noise must be >= 0, got {args.camera_noise:g}")
+    recording = _check_record(args)
     try:
         source = read_source(args.file)
     except MatrolError as exc:
@@ -400,12 +415,17 @@ def cmd_run(args) -> int:
         camera_noise=args.camera_noise,
     )
     run = Run(program, backend, options)
+    recorder = None
     view = _run_view(run, args)
     try:
+        if recording is not None:
+            recorder = _start_recorder(run, args.record, recording)
         view.start()
         status = run.execute()
     finally:
         view.stop()
+        if recorder is not None:
+            recorder.close()
         backend.close()
     if args.report:
         args.report.write_text(json.dumps(run.report(), indent=2))
@@ -419,9 +439,44 @@ def cmd_run(args) -> int:
             f"({run.ticks} ticks, {run.wall_time:.2f} s wall) on {backend.name}",
             file=sys.stderr,
         )
+    if recorder is not None and not args.quiet:
+        print(f"wrote {args.record} ({recorder.frames} frames)", file=sys.stderr)
     if status == "interrupted":
         return EXIT_INTERRUPTED
     return EXIT_OK if status == "ok" else EXIT_PROGRAM
+
+
+def _check_record(args) -> dict | None:
+    """--record and its options, checked before anything is built: the Recorder's
+    options, or None without --record."""
+    given = {
+        "--record-fps": args.record_fps is not None,
+        "--record-size": args.record_size is not None,
+        "--record-inset": args.record_inset,
+    }
+    if args.record is None:
+        if any(given.values()):
+            raise UsageError(f"{', '.join(f for f, g in given.items() if g)}: only with --record")
+        return None
+    from matrol import record
+
+    fps = record.DEFAULT_FPS if args.record_fps is None else args.record_fps
+    try:
+        size = record.parse_size(args.record_size) if args.record_size else record.DEFAULT_SIZE
+        record.check_request(args.record, fps, size, args.backend or "mujoco")
+    except record.RecordError as exc:
+        raise UsageError(str(exc)) from None
+    record.prefer_offscreen()
+    return {"fps": fps, "size": size, "inset": args.record_inset}
+
+
+def _start_recorder(run, path: Path, options: dict):
+    from matrol.record import Recorder, RecordError
+
+    try:
+        return Recorder(run, path, **options)
+    except RecordError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def _write_plot(run, path: Path) -> None:
