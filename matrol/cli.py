@@ -13,12 +13,16 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+import tempfile
 from pathlib import Path
 
 from matrol import __version__
 
 EXIT_OK, EXIT_PROGRAM, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+PLOT_LOG_HZ = 200
+"""Rows per simulated second of the log `run --plot` draws from when there is no --log."""
 
 RUN_EXAMPLES = """examples:
   matrol run programs/visual_servo.mrl --sim
@@ -100,7 +104,8 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     run.add_argument(
         "--plot", type=Path, metavar="FILE.png",
-        help="plot the servo errors against time, the paper's Fig. 7 (needs matplotlib)",
+        help="plot joints against their limits, the TCP path, tracking and servo errors "
+        "(the paper's Fig. 7); .png or .svg",
     )  # fmt: skip
     run.add_argument(
         "--scene",
@@ -395,6 +400,9 @@ def cmd_run(args) -> int:
     if any(d.is_error for d in diagnostics):
         return EXIT_PROGRAM
 
+    if args.plot and args.plot.suffix.lower() not in (".png", ".svg"):
+        raise UsageError(f"--plot writes .png or .svg, not {args.plot.suffix or 'no suffix'}")
+
     from matrol.robots import DEFAULT_SIMULATOR, create_backend
     from matrol.runtime.runner import Run, RunOptions
 
@@ -414,6 +422,11 @@ def cmd_run(args) -> int:
         camera_rate=args.camera_rate,
         camera_noise=args.camera_noise,
     )
+    if args.plot and options.log_path is None:  # the plot is drawn from the run's log
+        handle, name = tempfile.mkstemp(prefix="matrol-", suffix=".csv")
+        os.close(handle)
+        options.log_path = Path(name)
+        options.log_every = max(1, round(args.rate / PLOT_LOG_HZ))
     run = Run(program, backend, options)
     recorder = None
     view = _run_view(run, args)
@@ -430,7 +443,9 @@ def cmd_run(args) -> int:
     if args.report:
         args.report.write_text(json.dumps(run.report(), indent=2))
     if args.plot:
-        _write_plot(run, args.plot)
+        _write_plot(run, args.plot, options.log_path)
+        if args.log is None:
+            options.log_path.unlink(missing_ok=True)
     if run.error is not None:
         _print_diagnostics([run.error], source, path=str(args.file))
     if not args.quiet:
@@ -466,7 +481,6 @@ def _check_record(args) -> dict | None:
         record.check_request(args.record, fps, size, args.backend or "mujoco")
     except record.RecordError as exc:
         raise UsageError(str(exc)) from None
-    record.prefer_offscreen()
     return {"fps": fps, "size": size, "inset": args.record_inset}
 
 
@@ -479,21 +493,16 @@ def _start_recorder(run, path: Path, options: dict):
         raise UsageError(str(exc)) from None
 
 
-def _write_plot(run, path: Path) -> None:
-    """--plot: the run's servo episodes as the paper's Fig. 7 (matplotlib loads only here)."""
-    if run.vision is None:
-        print(f"matrol run: --plot: the {run.backend.name} backend has no camera, "
-              "so there is no servo to plot", file=sys.stderr)  # fmt: skip
-        return
-    try:
-        from matrol.vision.plot import plot_episodes
+def _write_plot(run, path: Path, log_path: Path) -> None:
+    """--plot: joints, speeds, TCP path and tracking error from the run's log, and the
+    servo errors (Fig. 7) when it servoed. matplotlib loads only here."""
+    from matrol.plot import PlotError, plot_log, read_log
 
-        plot_episodes(run.vision.episodes, path, title=f"{run.program.path}: visual servoing")
-    except ImportError:
-        print(
-            "matrol run: --plot needs matplotlib (a dependency of matrol: reinstall it)",
-            file=sys.stderr,
-        )
+    episodes = run.vision.episodes if run.vision is not None else None
+    try:
+        plot_log(read_log(log_path), path, run.backend.model.name, episodes)
+    except PlotError as exc:
+        raise UsageError(f"--plot: {exc}") from None
     except OSError as exc:
         raise UsageError(f"cannot write {path}: {exc.strerror or exc}") from None
 
@@ -501,6 +510,7 @@ def _write_plot(run, path: Path) -> None:
 def _run_view(run, args):
     """--trace, a live panel on a terminal, plain progress lines elsewhere, or nothing."""
     from matrol import live
+    from matrol.runtime.runner import chain_hooks
 
     if args.trace:
         run.interpreter.trace = live.Trace(run)
@@ -509,16 +519,7 @@ def _run_view(run, args):
         return _NoView()
     view = live.LiveView(run) if sys.stderr.isatty() else live.ProgressLines(run)
     # Join the hook already there (the wrist camera's tracker ticks through it).
-    previous = run.scheduler.after_tick
-    if previous is None:
-        run.scheduler.after_tick = view.after_tick
-    else:
-
-        def both() -> None:
-            previous()
-            view.after_tick()
-
-        run.scheduler.after_tick = both
+    run.scheduler.after_tick = chain_hooks(run.scheduler.after_tick, view.after_tick)
     return view
 
 

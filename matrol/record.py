@@ -28,7 +28,6 @@ Recorder is and closed by `close()`, which also finishes the file; call it in a
 from __future__ import annotations
 
 import math
-import os
 import sys
 from pathlib import Path
 
@@ -90,15 +89,6 @@ def check_request(path: Path, fps: float, size: tuple[int, int], backend: str) -
         raise RecordError(f"--record: no directory {path.parent} to write {path.name} in")
 
 
-def prefer_offscreen() -> None:
-    """Without a display, and before MuJoCo is imported, choose EGL for its renderers."""
-    if "mujoco" in sys.modules or not sys.platform.startswith("linux"):
-        return
-    env = os.environ
-    if not (env.get("DISPLAY") or env.get("WAYLAND_DISPLAY") or env.get("MUJOCO_GL")):
-        env["MUJOCO_GL"] = "egl"
-
-
 class Recorder:
     """Films `run` (on a MujocoBackend) to `path` from the moment it is made until
     `close()`; `frames` counts the frames in the file so far."""
@@ -113,7 +103,7 @@ class Recorder:
     ) -> None:
         import mujoco
 
-        from matrol.runtime.runner import _chain
+        from matrol.runtime.runner import chain_hooks
 
         path = Path(path)
         check_request(path, fps, size, run.backend.name)
@@ -182,7 +172,7 @@ class Recorder:
         self._next = 0  # index of the next frame due
         self._add_frames()  # frame 0: the state before the first tick
         sched = run.scheduler
-        sched.after_tick = _chain(sched.after_tick, self.after_tick)
+        sched.after_tick = chain_hooks(sched.after_tick, self.after_tick)
 
     # --- the hook ------------------------------------------------------------------------
 

@@ -31,6 +31,9 @@ Array = NDArray[np.float64]
 SETTLE_POS_M = 1e-4
 SETTLE_ANGLE_RAD = math.radians(0.02)
 SETTLE_TIMEOUT_S = 0.5
+BLOCKED_POS_M = 5e-3
+BLOCKED_ANGLE_RAD = math.radians(2.0)
+"""Still this far from its goal after the settle timeout, a motion counts as blocked."""
 NULLMOVE_TOL_RAD = 1e-3
 NULLMOVE_TIMEOUT_S = 20.0
 """How long a NULLMOVE may take beyond its ramp to converge (a posture may never)."""
@@ -291,8 +294,12 @@ class Arm:
                     self._settle_until = now + SETTLE_TIMEOUT_S
             f_d = self.f_d if self.force_on else None
             qd = self.controller.compute(q, self.x_d, self.xd_d, backend.wrench, f_d)
-            if self._settle_until >= 0.0 and (now >= self._settle_until or self._settled()):
-                self._settle_until = -1.0
+            if self._settle_until >= 0.0:
+                if self._settled():
+                    self._settle_until = -1.0
+                elif now >= self._settle_until:
+                    self._settle_until = -1.0
+                    self._check_arrival()
             if self._null_until >= 0.0:
                 if self._null_reached(q, qd):
                     self._null_until = -1.0
@@ -311,14 +318,32 @@ class Arm:
         self.qd_cmd[:] = qd
         backend.step(qd)
 
-    def _settled(self) -> bool:
+    def _goal_error(self) -> tuple[float, float]:
+        """Position (m) and angle (rad) from the TCP to x_d, at this tick's q."""
         m = self.model  # updated by the controller at this tick's q
         x = self.x_d
         dp = math.dist(x[:3], m.tcp_pos)
         qw, qx, qy, qz = x[3:]
         rw, rx, ry, rz = matrix_to_quat(m.tcp_rot)
         dot = min(1.0, abs(qw * rw + qx * rx + qy * ry + qz * rz))
-        return dp < SETTLE_POS_M and 2.0 * math.acos(dot) < SETTLE_ANGLE_RAD
+        return dp, 2.0 * math.acos(dot)
+
+    def _settled(self) -> bool:
+        dp, angle = self._goal_error()
+        return dp < SETTLE_POS_M and angle < SETTLE_ANGLE_RAD
+
+    def _check_arrival(self) -> None:
+        """After the settle timeout: a motion left far from its goal without force control
+        was blocked (a collision the wrist sensor cannot feel, a limit): an error. Under
+        FORCE the arm yields to contact by design, so it is not."""
+        if self.force_on:
+            return
+        dp, angle = self._goal_error()
+        if dp > BLOCKED_POS_M or angle > BLOCKED_ANGLE_RAD:
+            self.failure = (
+                f"the motion stopped {dp * 1000:.0f} mm and {math.degrees(angle):.1f} deg short "
+                "of its target: the arm is blocked (a collision, or a joint at its limit)"
+            )
 
     def _ramp_null(self, t: float) -> None:
         """Advance the NULLMOVE joint's target for the next tick."""

@@ -9,6 +9,19 @@ DEFAULT_SIMULATOR = "mujoco"
 MUJOCO_OPTIONS = ("seed", "cubes", "scene", "poses", "max_force", "view")
 
 
+def prefer_offscreen() -> None:
+    """Without a display, and before MuJoCo is imported, choose EGL for its renderers
+    (the wrist camera, --record): MuJoCo's default GLFW needs a display."""
+    import os
+    import sys
+
+    if "mujoco" in sys.modules or not sys.platform.startswith("linux"):
+        return
+    env = os.environ
+    if not (env.get("DISPLAY") or env.get("WAYLAND_DISPLAY") or env.get("MUJOCO_GL")):
+        env["MUJOCO_GL"] = "egl"
+
+
 def create_backend(name: str, rate_hz: float = 1000.0, robot: str = "pa10", **options):
     """A backend by name. Heavy imports (pinocchio, mujoco) happen only here.
 
@@ -30,6 +43,7 @@ def create_backend(name: str, rate_hz: float = 1000.0, robot: str = "pa10", **op
             raise ValueError(f"the mujoco backend has no option {', '.join(unknown)}")
         if robot != "pa10":
             raise ValueError(f"the MuJoCo scene is built for the PA10, not {robot!r}")
+        prefer_offscreen()
         from matrol.robots.mujoco_backend import DEFAULT_MAX_FORCE, MujocoBackend, check_view
         from matrol.robots.scene import build_scene
 

@@ -76,7 +76,7 @@ class Run:
         """Run to the end; return the status: "ok", "error" or "interrupted"."""
         log = _CsvLog(self, self.options.log_path, self.options.log_every)
         # The log joins whatever hook the caller installed (a live view, a test probe).
-        self.scheduler.after_tick = _chain(
+        self.scheduler.after_tick = chain_hooks(
             self.scheduler.after_tick, log.row if log.enabled else None
         )
         max_time = self.options.max_time
@@ -184,7 +184,7 @@ class Run:
         return report
 
 
-def _chain(first, second):
+def chain_hooks(first, second):
     """One after_tick hook calling both (either may be None)."""
     if first is None or second is None:
         return first or second
