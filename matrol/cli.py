@@ -237,14 +237,27 @@ def _print_diagnostics(diagnostics, source: str | None, stream=None, path=None) 
     text = "\n".join(d.render(sources[d]) for d in diagnostics)
     if stream.isatty():
         from rich.console import Console
+        from rich.syntax import Syntax
         from rich.text import Text
 
+        from matrol.language.highlight import MatrolLexer
+
         console = Console(file=stream, highlight=False)
+        syntax = Syntax("", MatrolLexer(), theme="ansi_dark")
         for d in diagnostics:
-            block = Text(d.render(sources[d]))
+            lines = d.render(sources[d]).split("\n")
             colour = "bold red" if d.is_error else "bold yellow"
-            head = block.plain.split("\n", 1)[0]
-            block.stylize(colour, 0, len(head))
+            block = Text(lines[0], style=colour)
+            for line in lines[1:]:
+                gutter, bar, code = line.partition(" | ")
+                block.append("\n")
+                if bar and gutter.strip().isdigit():  # the source line: highlighted
+                    block.append(gutter + bar, style="blue")
+                    highlighted = syntax.highlight(code)
+                    highlighted.rstrip()  # in place: highlight() ends with a newline
+                    block.append_text(highlighted)
+                else:
+                    block.append(line, style="blue" if line.lstrip().startswith("|") else "")
             console.print(block)
     else:
         print(text, file=stream)
