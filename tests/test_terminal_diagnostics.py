@@ -26,7 +26,8 @@ def test_on_a_terminal_the_source_line_is_highlighted(tmp_path) -> None:
     assert child.exitstatus == 1
     assert "error[E001]: unexpected ')'" in out
     # The keyword MOVE on the source line carries its own colour escape right before it.
-    before_move = out[: out.index("MOVE )")]
+    source_line = out[out.index("2 | ") :]
+    before_move = out[: out.index("2 | ") + source_line.index("MOVE")]
     assert before_move.endswith("m") and "\x1b[" in before_move[-12:]
 
 
