@@ -22,18 +22,6 @@ from matrol.vision.detect import CameraIntrinsics
 Array = NDArray[np.float64]
 
 
-def marker_face(dictionary: str, marker_id: int, pixels: int = 480, marker_fraction: float = 0.75):
-    """An 8-bit face texture: the ArUco marker, `marker_fraction` of the side, on white."""
-    import cv2
-
-    d = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, dictionary))
-    inner = int(round(pixels * marker_fraction))
-    face = np.full((pixels, pixels), 255, np.uint8)
-    off = (pixels - inner) // 2
-    face[off : off + inner, off : off + inner] = cv2.aruco.generateImageMarker(d, marker_id, inner)
-    return face
-
-
 def render_faces(
     intrinsics: CameraIntrinsics,
     faces: list[tuple[Array, NDArray[np.uint8], float]],
@@ -74,12 +62,12 @@ def render_faces(
     return img
 
 
-def cube_faces(cube: Array, marker_id: int, side: float, dictionary: str = "DICT_4X4_50"):
+def cube_faces(cube: Array, marker_id: int, side: float):
     """The six (T_world_face, texture, side) faces of a marker cube at 4x4 pose `cube`,
     laid out as matrol.robots.markers describes (the same marker on every face)."""
     from matrol.robots import markers
 
-    tex = marker_face(dictionary, marker_id, 384, markers.MARKER_FRACTION)
+    tex = markers.marker_image(marker_id, 384)
     return [(cube @ markers.marker_in_cube(f, side), tex, side) for f in markers.FACES]
 
 

@@ -18,7 +18,7 @@ from matrol.vision.detect import (
     square_object_points,
 )
 from matrol.vision.servo import rotation_exp
-from matrol.vision.synthetic import cube_faces, marker_face, render_faces
+from matrol.vision.synthetic import cube_faces, render_faces
 
 SIDE = 0.0375
 FRONT = np.diag([1.0, -1.0, -1.0])  # an upright marker facing the camera
@@ -37,7 +37,7 @@ def _marker(R, t) -> np.ndarray:
 
 
 def _render(T, marker_id=0):
-    return render_faces(INTRINSICS, [(T, marker_face(markers.DICTIONARY, marker_id), 0.05)])
+    return render_faces(INTRINSICS, [(T, markers.marker_image(marker_id, 480), 0.05)])
 
 
 @pytest.mark.parametrize(
