@@ -90,6 +90,29 @@ def _turn(c: float, sx: float, sy: float, sz: float, q0: tuple[float, ...]) -> t
     )
 
 
+def _line_state(
+    x_d: Array,
+    xd_d: Array,
+    p0: tuple[float, ...],
+    d: tuple[float, ...],
+    q0: tuple[float, ...],
+    u: tuple[float, ...],
+    a: float,
+    a_dot: float,
+    angle: float,
+    angle_dot: float,
+) -> None:
+    """Write p0 + a d, exp(angle u / 2) (x) q0 and the twist [a_dot d; angle_dot u]: the
+    state of a motion along a line with a fixed rotation axis (MOVE, and a brake)."""
+    (px, py, pz), (dx, dy, dz), (ux, uy, uz) = p0, d, u
+    half = 0.5 * angle
+    sn = math.sin(half)
+    x_d[:] = (px + a * dx, py + a * dy, pz + a * dz) + _turn(
+        math.cos(half), sn * ux, sn * uy, sn * uz, q0
+    )
+    xd_d[:] = (a_dot * dx, a_dot * dy, a_dot * dz, angle_dot * ux, angle_dot * uy, angle_dot * uz)
+
+
 class CartesianLine:
     """MOVE: straight line in position, shortest-arc slerp in orientation, one s(t)."""
 
@@ -123,14 +146,8 @@ class CartesianLine:
 
     def sample(self, t: float, x_d: Array, xd_d: Array) -> None:
         s, sd, _ = self.timing.sample(t)
-        (px, py, pz), (dx, dy, dz), (ux, uy, uz) = self._p0, self._dp, self._u
-        half = 0.5 * s * self._theta
-        sn = math.sin(half)
-        x_d[:] = (px + s * dx, py + s * dy, pz + s * dz) + _turn(
-            math.cos(half), sn * ux, sn * uy, sn * uz, self._q0
-        )
-        om = sd * self._theta
-        xd_d[:] = (sd * dx, sd * dy, sd * dz, om * ux, om * uy, om * uz)
+        theta = self._theta
+        _line_state(x_d, xd_d, self._p0, self._dp, self._q0, self._u, s, sd, s * theta, sd * theta)
 
 
 class JointLine:
@@ -219,11 +236,5 @@ class Brake:
         # Fraction of the initial twist still left, and its integral g(tau).
         k = 1.0 - tau / T if T > 0.0 else 0.0
         g = tau - 0.5 * tau * tau / T if T > 0.0 else 0.0
-        (px, py, pz), (vx, vy, vz), (ux, uy, uz) = self._p0, self._v0, self._u
-        half = 0.5 * g * self._w0
-        sn = math.sin(half)
-        x_d[:] = (px + g * vx, py + g * vy, pz + g * vz) + _turn(
-            math.cos(half), sn * ux, sn * uy, sn * uz, self._q0
-        )
-        om = k * self._w0
-        xd_d[:] = (k * vx, k * vy, k * vz, om * ux, om * uy, om * uz)
+        w0 = self._w0
+        _line_state(x_d, xd_d, self._p0, self._v0, self._q0, self._u, g, k, g * w0, k * w0)
