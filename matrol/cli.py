@@ -72,13 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     run.add_argument("file", type=Path, help="the .mrl program")
-    target = run.add_mutually_exclusive_group()
-    target.add_argument("--sim", action="store_true", help="run on the simulator (the default)")
-    target.add_argument(
-        "--backend",
-        choices=["kinematic", "mujoco"],
-        help="robot backend (mujoco: physics, the default; kinematic: ideal, no physics)",
-    )
+    _add_target(run)
     run.add_argument("--report", type=Path, metavar="FILE.json", help="write a JSON run report")
     run.add_argument("--log", type=Path, metavar="FILE.csv", help="write one CSV row per tick")
     run.add_argument("--log-every", type=int, default=1, metavar="N", help="log every N ticks")
@@ -150,9 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=REPL_EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    repl_target = repl.add_mutually_exclusive_group()
-    repl_target.add_argument("--sim", action="store_true", help="the simulator (the default)")
-    repl_target.add_argument("--backend", choices=["kinematic"], help="robot backend")
+    _add_target(repl)
     repl.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="control rate")
     repl.add_argument(
         "--fast", action="store_true", help="do not pace simulated time to the wall clock"
@@ -192,6 +184,17 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-reach", action="store_true", help="skip the inverse-kinematics reach check"
     )
     return parser
+
+
+def _add_target(parser: argparse.ArgumentParser) -> None:
+    """--sim or --backend: which robot a command drives (never a real one by default)."""
+    target = parser.add_mutually_exclusive_group()
+    target.add_argument("--sim", action="store_true", help="the simulator (the default)")
+    target.add_argument(
+        "--backend",
+        choices=["kinematic", "mujoco"],
+        help="robot backend (mujoco: physics, the default; kinematic: ideal, no physics)",
+    )
 
 
 def main(argv: list[str] | None = None) -> int:

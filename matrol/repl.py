@@ -37,7 +37,7 @@ Python block that ends with an empty line. Ctrl-C stops a motion; Ctrl-D quits.
   :frames        the frames defined so far
   :load FILE     make FILE's procedures (LABEL ... RETURN) callable with GOSUB
   :run FILE      run FILE on this robot, sharing frames and variables
-  :reset         robot back home, frames and variables cleared
+  :reset         robot back to its start posture, frames and variables cleared
   :quit          leave (also Ctrl-D)
 """
 
@@ -56,10 +56,11 @@ class ReplSession:
         self.backend = backend
         self.realtime = realtime
         self.out = out
+        self._q_start = backend.q.copy()  # the scene's start posture (not always home)
         self._reset_state()
 
     def _reset_state(self) -> None:
-        self.backend.reset(self.backend.model.q_home)
+        self.backend.reset(self._q_start)
         self.arm = Arm(self.backend)
         self.namespace = make_namespace(self.arm)
         self.frames: dict = {}
@@ -178,7 +179,7 @@ class ReplSession:
                 self.out(f"{arg}: {self.run_program(program)}")
         elif cmd == ":reset":
             self._reset_state()
-            self.out("robot at home; frames and variables cleared")
+            self.out("robot back at its start; frames and variables cleared")
         else:
             self.out(f"unknown command {cmd}; :help lists them")
         return True
