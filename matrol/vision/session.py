@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from matrol.motion.pose import pose_to_matrix
 from matrol.vision.servo import ServoStep, inverse, pose_errors
 
 Array = NDArray[np.float64]
@@ -163,8 +164,6 @@ class VisionSession:
             ep.desired = self._desired_on_truth(ep.pattern)
             if ep.desired is None:
                 return
-        from matrol.motion.pose import pose_to_matrix
-
         tcp = pose_to_matrix(self.arm.here())
         p, o = pose_errors(inverse(ep.desired) @ tcp)
         ep.t.append(now)
@@ -245,7 +244,6 @@ def _backend_truth(backend) -> Callable[[str], Array | None] | None:
     poses = getattr(backend, "object_poses", None)
     if poses is None:
         return None
-    from matrol.motion.pose import pose_to_matrix
 
     def truth(pattern: str) -> Array | None:
         pose = poses().get(pattern.upper())
