@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from matrol.motion.controller import TaskController
 from matrol.motion.pose import as_pose
-from matrol.motion.rotations import matrix_to_quat, quat_to_matrix, rotation_log
+from matrol.motion.rotations import matrix_to_quat, quat_angle, quat_to_matrix, rotation_log
 from matrol.motion.timing import TimingLaw, make_timing
 from matrol.motion.trajectory import Brake, CartesianLimits, CartesianLine, JointLine
 from matrol.robots.backend import Backend
@@ -322,11 +322,7 @@ class Arm:
         """Position (m) and angle (rad) from the TCP to x_d, at this tick's q."""
         m = self.model  # updated by the controller at this tick's q
         x = self.x_d
-        dp = math.dist(x[:3], m.tcp_pos)
-        qw, qx, qy, qz = x[3:]
-        rw, rx, ry, rz = matrix_to_quat(m.tcp_rot)
-        dot = min(1.0, abs(qw * rw + qx * rx + qy * ry + qz * rz))
-        return dp, 2.0 * math.acos(dot)
+        return math.dist(x[:3], m.tcp_pos), quat_angle(x[3:], matrix_to_quat(m.tcp_rot))
 
     def _settled(self) -> bool:
         dp, angle = self._goal_error()

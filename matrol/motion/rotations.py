@@ -129,15 +129,21 @@ def matrix_to_quat(R: ArrayLike) -> Array:
     return np.array((w / n, x / n, y / n, z / n))
 
 
+def _relative(a: ArrayLike, b: ArrayLike) -> tuple[float, float, float, float]:
+    """a (x) conj(b) in plain floats: the rotation from b to a, in the base frame."""
+    aw, ax, ay, az = _floats(a)
+    bw, bx, by, bz = _floats(b)
+    return (
+        aw * bw + ax * bx + ay * by + az * bz,
+        -aw * bx + ax * bw - ay * bz + az * by,
+        -aw * by + ax * bz + ay * bw - az * bx,
+        -aw * bz - ax * by + ay * bx + az * bw,
+    )
+
+
 def quat_error(q_d: ArrayLike, q: ArrayLike) -> Array:
     """Orientation error of Eq. 7: vec(q_d (x) conj(q)) with w >= 0, base frame, shape (3,)."""
-    aw, ax, ay, az = _floats(q_d)
-    bw, bx, by, bz = _floats(q)
-    # q_d (x) conj(q), conj(q) = [bw, -bx, -by, -bz]
-    w = aw * bw + ax * bx + ay * by + az * bz
-    x = -aw * bx + ax * bw - ay * bz + az * by
-    y = -aw * by + ax * bz + ay * bw - az * bx
-    z = -aw * bz - ax * by + ay * bx + az * bw
+    w, x, y, z = _relative(q_d, q)
     if w < 0.0:
         return np.array((-x, -y, -z))
     return np.array((x, y, z))
@@ -172,12 +178,7 @@ def quat_to_axis_angle(q: ArrayLike) -> tuple[Array, float]:
 
 def quat_angle(a: ArrayLike, b: ArrayLike) -> float:
     """Rotation angle in [0, pi] between orientations a and b (sign of either ignored)."""
-    aw, ax, ay, az = _floats(a)
-    bw, bx, by, bz = _floats(b)
-    w = aw * bw + ax * bx + ay * by + az * bz
-    x = -aw * bx + ax * bw - ay * bz + az * by
-    y = -aw * by + ax * bz + ay * bw - az * bx
-    z = -aw * bz - ax * by + ay * bx + az * bw
+    w, x, y, z = _relative(a, b)
     return 2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), abs(w))
 
 

@@ -197,20 +197,6 @@ class JointLine:
         np.multiply(self._dq, sd, out=qd_d)
 
 
-class Hold:
-    """Stay at a pose: duration 0, zero twist."""
-
-    __slots__ = ("pose", "duration")
-
-    def __init__(self, pose: ArrayLike) -> None:
-        self.pose = as_pose(pose)
-        self.duration = 0.0
-
-    def sample(self, t: float, x_d: Array, xd_d: Array) -> None:
-        x_d[:] = self.pose
-        xd_d[:] = 0.0
-
-
 class Brake:
     """Smooth stop: constant deceleration along the current twist, within the limits."""
 

@@ -1,4 +1,4 @@
-"""Trajectories: straight lines, twist consistency, SPEED/ACC durations, hold and brake."""
+"""Trajectories: straight lines, twist consistency, SPEED/ACC durations, brake."""
 
 import math
 
@@ -8,7 +8,7 @@ import pytest
 from matrol.motion.pose import as_pose
 from matrol.motion.rotations import quat_angle, quat_conj, quat_mul, rpy_to_quat
 from matrol.motion.timing import Trapezoid
-from matrol.motion.trajectory import Brake, CartesianLimits, CartesianLine, Hold, JointLine
+from matrol.motion.trajectory import Brake, CartesianLimits, CartesianLine, JointLine
 
 LIMITS = CartesianLimits(v_max=1.0, w_max=2.0, a_max=2.0, alpha_max=4.0, j_max=20.0)
 START = as_pose([0.5, 0.0, 0.3, 0.707, 0.0, 0.707, 0.0])
@@ -115,14 +115,6 @@ def test_zero_move_and_bad_arguments():
         CartesianLine(START, GOAL, "trapezoid", 1.5, 1.0, LIMITS)
     with pytest.raises(ValueError, match="a_max"):
         CartesianLimits(1.0, 1.0, 0.0, 1.0, 1.0)
-
-
-def test_hold_stays_put():
-    hold = Hold(START)
-    x, xd = buffers()
-    xd[:] = 1.0
-    hold.sample(3.0, x, xd)
-    assert hold.duration == 0.0 and np.array_equal(x, START) and not xd.any()
 
 
 @pytest.mark.parametrize("kind", KINDS)
