@@ -62,14 +62,22 @@ def build_parser() -> argparse.ArgumentParser:
         "--debug", action="store_true", help="show Python tracebacks of internal errors"
     )
 
-    run = sub.add_parser(
+    def subcommand(name: str, help: str, description: str, epilog: str):
+        return sub.add_parser(
+            name,
+            parents=[common],
+            help=help,
+            description=description,
+            epilog=epilog,
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+
+    run = subcommand(
         "run",
-        parents=[common],
-        help="run a MatRoL program on a simulated robot",
-        description="Run a MatRoL program. Without --backend it runs on the simulator; "
+        "run a MatRoL program on a simulated robot",
+        "Run a MatRoL program. Without --backend it runs on the simulator; "
         "never on a real robot by default.",
-        epilog=RUN_EXAMPLES,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        RUN_EXAMPLES,
     )
     run.add_argument("file", type=Path, help="the .mrl program")
     _add_target(run)
@@ -135,14 +143,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--trace", action="store_true", help="print each executed statement with its time"
     )
 
-    repl = sub.add_parser(
+    repl = subcommand(
         "repl",
-        parents=[common],
-        help="type MatRoL statements and run them on a live simulated robot",
-        description="An interactive MatRoL prompt: each statement runs at once on the robot. "
+        "type MatRoL statements and run them on a live simulated robot",
+        "An interactive MatRoL prompt: each statement runs at once on the robot. "
         "Ctrl-C stops a motion, Ctrl-D quits, :help lists the meta-commands.",
-        epilog=REPL_EXAMPLES,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        REPL_EXAMPLES,
     )
     _add_target(repl)
     repl.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="control rate")
@@ -157,26 +163,22 @@ def build_parser() -> argparse.ArgumentParser:
         help="input history file (default ~/.matrol_history)",
     )
 
-    plot = sub.add_parser(
+    plot = subcommand(
         "plot",
-        parents=[common],
-        help="draw a run log: joints against their limits, the TCP path, tracking error",
-        description="Plot a CSV log written by `matrol run --log` (PNG or SVG).",
-        epilog=PLOT_EXAMPLES,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        "draw a run log: joints against their limits, the TCP path, tracking error",
+        "Plot a CSV log written by `matrol run --log` (PNG or SVG).",
+        PLOT_EXAMPLES,
     )
     plot.add_argument("log", type=Path, help="the CSV log of a run")
     plot.add_argument(
         "-o", "--output", type=Path, default=None, metavar="FILE", help="default: LOG.png"
     )
 
-    lint = sub.add_parser(
+    lint = subcommand(
         "lint",
-        parents=[common],
-        help="check MatRoL programs without running them",
-        description="Report syntax errors and likely mistakes as path:line:col diagnostics.",
-        epilog=LINT_EXAMPLES,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        "check MatRoL programs without running them",
+        "Report syntax errors and likely mistakes as path:line:col diagnostics.",
+        LINT_EXAMPLES,
     )
     lint.add_argument("files", nargs="+", type=Path, help=".mrl files")
     lint.add_argument("--format", choices=["text", "json"], default="text")
