@@ -18,6 +18,13 @@ MatRoL offsets (docs/conventions.md):
 
 Poses given by the user are normalised but keep their quaternion's sign; poses computed
 here (compose, inverse, offsets, from matrices) have w >= 0.
+
+**Frames and poses.** A MatRoL program's frame value writes its orientation as Matlab's
+Aerospace Toolbox reads a quaternion: the rotation block of the frame [p q] is
+quat2dcm(q) = R(q)^T (quat2dcm([1 0 1 0]) has tool z along -x, the listing's geometry;
+docs/conventions.md). So the pose of a 7-vector frame has the conjugate quaternion.
+Everything below the language works with poses; `frame_to_pose` and `pose_to_frame` are
+the one crossing. A 4x4 matrix means the same thing on both sides.
 """
 
 from __future__ import annotations
@@ -158,3 +165,37 @@ def quat_norm_error(pose: ArrayLike) -> float:
     """| |q| - 1 | of a pose's quaternion as written (lint warns above 0.01)."""
     q = np.asarray(pose, dtype=float)[3:7]
     return abs(math.sqrt(float(q @ q)) - 1.0)
+
+
+def frame_to_pose(value: ArrayLike) -> Array:
+    """The tool pose a MatRoL frame value stands for: a 7-vector [p q] becomes
+    [p conj(q)] (q normalised, its sign kept), a 4x4 or 3x4 matrix is read as it is.
+
+    Raises ValueError as `as_pose` does."""
+    v = np.asarray(value, dtype=float)
+    pose = as_pose(v)
+    if v.shape == (7,):
+        pose[4:] = -pose[4:]
+    return pose
+
+
+def pose_to_frame(pose: ArrayLike) -> Array:
+    """The MatRoL frame [p conj(q)] of a tool pose [p q], with qw >= 0."""
+    pose = np.asarray(pose, dtype=float)
+    q = pose[3:].copy()
+    q[1:] = -q[1:]
+    return _pose(pose[:3], q)
+
+
+def as_frame(value: ArrayLike) -> Array:
+    """A frame value as FRAME stores it: a 7-vector normalised (sign kept), a matrix
+    converted to [x y z qw qx qy qz]."""
+    v = np.asarray(value, dtype=float)
+    if v.shape in ((4, 4), (3, 4)):
+        return pose_to_frame(matrix_to_pose(v))
+    return as_pose(v)
+
+
+def offset_frame(frame: ArrayLike, d: ArrayLike) -> Array:
+    """MatRoL `F + d` on a frame value: `offset_base` on its pose, a frame again."""
+    return pose_to_frame(offset_base(frame_to_pose(frame), d))
