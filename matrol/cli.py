@@ -344,7 +344,7 @@ def stated_cube_poses(program) -> dict:
     """Scene "placed": {cube key: pose} from the program's top-level `FRAME cube_KEY = ...`
     (a constant [x y z qw qx qy qz] or 4x4: the cube centre and orientation)."""
     from matrol.language import ast
-    from matrol.motion.pose import as_pose
+    from matrol.motion.pose import frame_to_pose
     from matrol.runtime.compiler import compile_expr
     from matrol.runtime.values import OPERATORS
 
@@ -354,7 +354,7 @@ def stated_cube_poses(program) -> dict:
             continue
         key = str(stmt.key)[len("cube_") :]
         try:
-            poses[key] = as_pose(eval(compile_expr(stmt.value), dict(OPERATORS)))  # noqa: S307
+            poses[key] = frame_to_pose(eval(compile_expr(stmt.value), dict(OPERATORS)))  # noqa: S307
         except Exception:  # noqa: BLE001 - any failure means "not a constant pose"
             raise UsageError(
                 f"line {stmt.span.line}: FRAME {stmt.key} must be a constant pose "

@@ -13,6 +13,7 @@ import sys
 import time
 from typing import TextIO
 
+from matrol.motion.pose import pose_to_frame
 from matrol.runtime.interpreter import Op
 from matrol.runtime.runner import Run
 
@@ -63,8 +64,8 @@ class LiveView:
         line = run.interpreter.line
         table.add_row("program", f"{run.program.path}:{line}  {_source_line(run, line)}")
         table.add_row("time", f"{b.time:8.3f} s simulated   {run.scheduler.ticks} ticks")
-        table.add_row("tcp", _pose(run.arm.here()))
-        table.add_row("target", _pose(run.arm.x_d))
+        table.add_row("tcp", _pose(pose_to_frame(run.arm.here())))
+        table.add_row("target", _pose(pose_to_frame(run.arm.x_d)))
         table.add_row("servo", _servo_errors(run))
         table.add_row("gripper", "open" if b.gripper >= 0.5 else "closed")
         return table

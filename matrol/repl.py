@@ -24,6 +24,7 @@ from matrol.language.diagnostics import Diagnostic, MatrolError
 from matrol.language.loader import load_program
 from matrol.language.parser import KEYWORDS, parse
 from matrol.motion.arm import Arm
+from matrol.motion.pose import pose_to_frame
 from matrol.runtime.builtins import make_namespace
 from matrol.runtime.interpreter import Interpreter, ProgramError
 
@@ -186,7 +187,7 @@ class ReplSession:
 
     def state(self) -> str:
         b, arm = self.backend, self.arm
-        tcp = arm.here()
+        tcp = pose_to_frame(arm.here())
         return (
             f"t = {b.time:.3f} s   backend {b.name}\n"
             f"q   = [{' '.join(f'{v:+.3f}' for v in b.q)}] rad\n"

@@ -21,7 +21,7 @@ from matrol import __version__
 from matrol.cli import main
 
 REPO = Path(__file__).resolve().parents[1]
-F1 = "[0.5 0 0.8 0.7071 0 0.7071 0]"
+F1 = "[0.5 0 0.8 0.7071 0 -0.7071 0]"
 DIAGNOSTIC_FIELDS = {"path", "line", "col", "end_line", "end_col", "severity", "code", "message"}
 
 
@@ -67,7 +67,7 @@ def test_run_end_to_end_with_report_log_set_rate_and_max_time(tmp_path):
     assert report["globals"] == {"a": 3, "b": 6}
     assert report["final"]["gripper"] == 0
     assert report["final"]["tcp"][:3] == pytest.approx([0.5, 0.0, 0.8], abs=5e-4)
-    assert report["frames"]["1"] == pytest.approx([0.5, 0, 0.8, 0.70710678, 0, 0.70710678, 0])
+    assert report["frames"]["1"] == pytest.approx([0.5, 0, 0.8, 0.70710678, 0, -0.70710678, 0])
     assert report["sim_time_s"] < 5
     with (tmp_path / "l.csv").open(newline="") as f:
         rows = list(csv.reader(f))

@@ -14,7 +14,7 @@ import pytest
 
 from matrol.cli import main
 
-PROGRAM = """FRAME 1 = [0.5 0 0.8 0.707 0 0.707 0]
+PROGRAM = """FRAME 1 = [0.5 0 0.8 0.707 0 -0.707 0]
 FRAME 2 = 1 + [0 0.2 -0.1]
 SPEED 0.3
 MOVE 1
@@ -62,7 +62,7 @@ def test_plot_needs_a_known_format(tmp_path, capsys) -> None:
 def test_ctrl_c_during_a_run_brakes_reports_interrupted_and_exits_130(tmp_path) -> None:
     prog, report = tmp_path / "long.mrl", tmp_path / "r.json"
     # A long motion paced only by the CPU: interrupt it part way.
-    prog.write_text("FRAME 1 = [0.5 0 0.8 0.707 0 0.707 0]\nFRAME 2 = 1 + [0 0.3 0]\n"
+    prog.write_text("FRAME 1 = [0.5 0 0.8 0.707 0 -0.707 0]\nFRAME 2 = 1 + [0 0.3 0]\n"
                     "SPEED 0.01\nREPEAT\n MOVE 2\n MOVE 1\nUNTIL 0\n")  # fmt: skip
     proc = subprocess.Popen(
         [sys.executable, "-m", "matrol", "run", str(prog), "--backend", "kinematic",

@@ -22,7 +22,7 @@ from PIL import Image, ImageSequence
 from matrol import record
 from matrol.cli import main
 
-PROGRAM = "FRAME 1 = [0.5 0.3 0.9 0.7071 0 0.7071 0]\nMOVE 1\nGRIP 0\n"
+PROGRAM = "FRAME 1 = [0.5 0.3 0.9 0.7071 0 -0.7071 0]\nMOVE 1\nGRIP 0\n"
 FPS = 10
 W, H = 160, 120
 

@@ -43,7 +43,7 @@ def _state_tcp(child) -> np.ndarray:
 
 
 def test_a_session_typed_at_the_prompt(repl) -> None:
-    repl.sendline("FRAME 1 = [0.5 0 0.8 0.707 0 0.707 0]")
+    repl.sendline("FRAME 1 = [0.5 0 0.8 0.707 0 -0.707 0]")
     repl.expect(PROMPT)
     repl.sendline("MOVE 1")
     repl.expect(PROMPT)
@@ -69,7 +69,7 @@ def test_a_session_typed_at_the_prompt(repl) -> None:
     repl.expect(PROMPT)
 
     # Ctrl-C during a long move brakes the robot short of its goal, at rest.
-    repl.sendline("FRAME 2 = [0.3 0.4 0.6 0.707 0 0.707 0]")
+    repl.sendline("FRAME 2 = [0.3 0.4 0.6 0.707 0 -0.707 0]")
     repl.expect(PROMPT)
     repl.sendline("SPEED 0.05")
     repl.expect(PROMPT)

@@ -13,7 +13,7 @@ pexpect = pytest.importorskip("pexpect")
 
 def test_on_a_terminal_the_source_line_is_highlighted(tmp_path) -> None:
     prog = tmp_path / "syn.mrl"
-    prog.write_text("FRAME 1 = [0.5 0 0.8 0.707 0 0.707 0]\nMOVE )\n")
+    prog.write_text("FRAME 1 = [0.5 0 0.8 0.707 0 -0.707 0]\nMOVE )\n")
     child = pexpect.spawn(
         sys.executable,
         ["-m", "matrol", "lint", str(prog), "--no-reach"],

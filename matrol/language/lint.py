@@ -51,7 +51,7 @@ import numpy as np
 from matrol.language import ast
 from matrol.language.diagnostics import Diagnostic, MatrolError, error, warning
 from matrol.language.loader import load_program
-from matrol.motion.pose import as_pose, offset_base, offset_tool, quat_norm_error
+from matrol.motion.pose import as_frame, frame_to_pose, offset_frame, offset_tool, quat_norm_error
 
 TRAJECTORY_MODES = ("cartesian", "joint", "trapezoid", "quintic", "minjerk")
 QUAT_TOLERANCE = 0.01
@@ -475,8 +475,8 @@ class _Folder:
         if isinstance(expr, ast.Number):
             return expr.value
         if isinstance(expr, ast.FrameRef):
-            pose = self.frames.get(expr.number)
-            return None if pose is None else pose.reshape(1, 7)
+            frame = self.frames.get(expr.number)
+            return None if frame is None else frame.reshape(1, 7)
         if isinstance(expr, ast.Unary) and expr.op in "+-":
             v = self.fold(expr.operand, d)
             return None if v is None else (v if expr.op == "+" else -v)
@@ -521,8 +521,8 @@ class _Folder:
             offset = _vector(right, 6) if offset is None else offset
             if offset is not None:  # MatRoL `F + d`: a base-frame offset
                 sign = 1.0 if expr.op == "+" else -1.0
-                pose = _to_pose(left)
-                return None if pose is None else offset_base(pose, sign * offset).reshape(1, 7)
+                frame = _to_frame(left)
+                return None if frame is None else offset_frame(frame, sign * offset).reshape(1, 7)
         if isinstance(left, float) and isinstance(right, float):
             if expr.op == "+":
                 return left + right
@@ -550,19 +550,24 @@ def _scalar(value: Value | None) -> float | None:
     return None
 
 
-def _to_pose(value: Value) -> np.ndarray | None:
+def _to_frame(value: Value) -> np.ndarray | None:
     try:
-        return _pose_or_raise(value)
+        return as_frame(_frame_value(value))
     except ValueError:
         return None
 
 
 def _pose_or_raise(value: Value) -> np.ndarray:
+    """The tool pose a folded frame value stands for (ValueError when it is none)."""
+    return frame_to_pose(_frame_value(value))
+
+
+def _frame_value(value: Value) -> np.ndarray:
     v = _vector(value, 7)
     if v is not None:
-        return as_pose(v)
+        return v
     if isinstance(value, np.ndarray) and value.shape in ((4, 4), (3, 4)):
-        return as_pose(value)
+        return value
     size = value.size if isinstance(value, np.ndarray) else 1
     raise ValueError(f"a pose is [x y z qw qx qy qz] or a 4x4 matrix, not {size} value(s)")
 
@@ -592,9 +597,9 @@ def _constant_frames(flow: _Flow) -> dict[int, np.ndarray]:
     for key, stmts in defs.items():
         if isinstance(key, int) and len(stmts) == 1:
             value = folder.fold(stmts[0].value)
-            pose = None if value is None else _to_pose(value)
-            if pose is not None:
-                frames[key] = pose
+            frame = None if value is None else _to_frame(value)
+            if frame is not None:
+                frames[key] = frame
     return frames
 
 

@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from matrol.motion.controller import TaskController
-from matrol.motion.pose import as_pose
+from matrol.motion.pose import as_pose, pose_to_frame
 from matrol.motion.rotations import matrix_to_quat, quat_angle, quat_to_matrix, rotation_log
 from matrol.motion.timing import TimingLaw, make_timing
 from matrol.motion.trajectory import Brake, CartesianLimits, CartesianLine, JointLine
@@ -153,20 +153,21 @@ class Arm:
         else:
             self._joint = None
             line = CartesianLine(start, goal, self.timing, self.speed, self.acc, self.limits)
-            slow = self._joint_speed_excess(line)
+            slow = self._follow_line(line)
             if slow > 1.0:  # the joints cannot follow: the same line, slower, stays in time
                 line = CartesianLine(start, goal, self.timing, self.speed / slow,
                                      self.acc / slow, self.limits)  # fmt: skip
             self._cart = line
 
-    def _joint_speed_excess(self, line: CartesianLine) -> float:
+    def _follow_line(self, line: CartesianLine) -> float:
         """How many times too fast for the joint speed limits `line` is at its peak.
 
         Along the straight line the TCP twist is s_dot tau, tau = [p1 - p0; theta u]. The
         joints are followed along the path by resolved rates (q += Jbar e, the weighted
         minimum-norm motion the controller makes, without its slow null-space term), and at
         each of PATH_SAMPLES points Jbar tau s_dot_peak is compared with qd_max. Above 1: slow down
-        by that factor."""
+        by that factor. A line that takes a joint past its limit cannot be followed at all
+        (the controller would stop there, far from the goal): MotionError, before moving."""
         duration = line.duration
         if duration <= 0.0:
             return 0.0
@@ -184,6 +185,16 @@ class Arm:
                 err[:3] = x_d[:3] - p
                 err[3:] = rotation_log(quat_to_matrix(x_d[3:]) @ R.T)
                 q += self.controller.joint_rates(model.tcp_jacobian(q), err)
+            outside = (q < model.q_min) | (q > model.q_max)
+            if outside.any():
+                j = int(np.argmax(outside))
+                raise MotionError(
+                    f"the straight line to {_fmt_pose(line.goal)} takes joint "
+                    f"{model.joint_names[j]} past its limit ({math.degrees(q[j]):.0f} deg needed "
+                    f"{100 * (k - 0.5) / PATH_SAMPLES:.0f}% of the way, the limit is "
+                    f"{math.degrees(model.q_min[j] if q[j] < 0 else model.q_max[j]):.0f}); "
+                    "TRAJECTORY JOINT gets there, or MOVE through a frame in between"
+                )
             tau = xd_d / timing.sample(t)[1]
             rates = self.controller.joint_rates(model.tcp_jacobian(q), tau)
             worst = max(worst, float(np.max(np.abs(rates) / model.qd_max)))
@@ -376,4 +387,5 @@ class Arm:
 
 
 def _fmt_pose(pose: Array) -> str:
-    return "[" + " ".join(f"{v:.3f}" for v in pose) + "]"
+    """A pose as the program writes it: the frame [x y z qw qx qy qz]."""
+    return "[" + " ".join(f"{v:.3f}" for v in pose_to_frame(pose)) + "]"

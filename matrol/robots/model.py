@@ -16,7 +16,7 @@ Manipulability (Yoshikawa) is sqrt(det(J J^T)): zero exactly at singular configu
 Inverse kinematics is damped least squares on the pose error (position difference and
 rotation vector log(R_d R^T), both in the base frame),
 
-    dq = J^T (J J^T + lambda^2 I)^{-1} e,   q <- clip(q + dq, q_min, q_max),
+    dq = J^T (J J^T + lambda^2 I)^{-1} e,   q <- clip(q + dq, q_min + m, q_max - m),
 
 with lambda^2 growing with |e| (Levenberg-Marquardt style) and random restarts.
 
@@ -52,6 +52,9 @@ Array = NDArray[np.float64]
 
 TCP_SITE = "tcp"
 HOME_KEY = "home"
+IK_LIMIT_MARGIN = 0.01
+"""rad: IK solutions stay this far inside the joint limits, beyond the controller's own
+0.005 rad margin, so that a joint move to one ends where the IK said."""
 _NUMERIC_SCALARS = ("v_max", "w_max", "a_max", "alpha_max", "j_max")
 
 
@@ -97,6 +100,8 @@ class RobotModel:
         self.joint_names: list[str] = list(self._model.names)[1:]
         self.q_min: Array = self._model.lowerPositionLimit.copy()
         self.q_max: Array = self._model.upperPositionLimit.copy()
+        self._ik_lo = self.q_min + IK_LIMIT_MARGIN
+        self._ik_hi = self.q_max - IK_LIMIT_MARGIN
 
         numerics = _read_numerics(self.mjcf_path)
         missing = [k for k in ("qd_max", *_NUMERIC_SCALARS) if k not in numerics]
@@ -198,7 +203,7 @@ class RobotModel:
             step = float(np.max(np.abs(dq)))
             if step > 0.5:
                 dq *= 0.5 / step
-            q = np.clip(q + dq, self.q_min, self.q_max)
+            q = np.clip(q + dq, self._ik_lo, self._ik_hi)
         else:
             self._pose_error(q, p_d, R_d, e)
             pos_err, ori_err = float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
@@ -226,7 +231,7 @@ class RobotModel:
         qw, qx, qy, qz = pose[3:] / np.linalg.norm(pose[3:])
         R_d = self._pin.Quaternion(qw, qx, qy, qz).toRotationMatrix()
         start = self.q_home if q0 is None else np.asarray(q0, dtype=float)
-        q = np.clip(start, self.q_min, self.q_max)
+        q = np.clip(start, self._ik_lo, self._ik_hi)
         rng = np.random.default_rng(seed)
         best: IKResult | None = None
         for attempt in range(restarts + 1):

@@ -14,7 +14,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from matrol.motion.pose import matrix_to_pose, pose_to_matrix
+from matrol.motion.pose import frame_to_pose, matrix_to_pose, pose_to_frame, pose_to_matrix
 from matrol.motion.rotations import (
     matrix_to_rpy,
     matrix_to_zyz,
@@ -53,13 +53,13 @@ class RobotView:
 
     @property
     def tcp(self) -> np.ndarray:
-        """Measured TCP pose [x y z qw qx qy qz]."""
-        return self._arm.here()
+        """Measured TCP frame [x y z qw qx qy qz]."""
+        return pose_to_frame(self._arm.here())
 
     @property
     def target(self) -> np.ndarray:
-        """Desired TCP pose the controller tracks now."""
-        return _readonly(self._arm.x_d)
+        """Desired TCP frame the controller tracks now."""
+        return pose_to_frame(self._arm.x_d)
 
     @property
     def wrench(self) -> np.ndarray:
@@ -85,20 +85,32 @@ class RobotView:
 
 def frame_rpy(x: float, y: float, z: float, roll: float, pitch: float, yaw: float) -> np.ndarray:
     """A frame from a position and roll-pitch-yaw angles (R = Rz(yaw) Ry(pitch) Rx(roll))."""
-    return np.concatenate(([x, y, z], rpy_to_quat(roll, pitch, yaw)))
+    return pose_to_frame(np.concatenate(([x, y, z], rpy_to_quat(roll, pitch, yaw))))
 
 
 def frame_zyz(x: float, y: float, z: float, a: float, b: float, c: float) -> np.ndarray:
     """A frame from a position and ZYZ Euler angles (R = Rz(a) Ry(b) Rz(c))."""
-    return np.concatenate(([x, y, z], zyz_to_quat(a, b, c)))
+    return pose_to_frame(np.concatenate(([x, y, z], zyz_to_quat(a, b, c))))
+
+
+def _rotation(frame) -> np.ndarray:
+    return quat_to_matrix(frame_to_pose(frame)[3:])
 
 
 def _rpy(frame) -> np.ndarray:
-    return np.array(matrix_to_rpy(quat_to_matrix(np.asarray(frame, float)[3:7])))
+    return np.array(matrix_to_rpy(_rotation(frame)))
 
 
 def _zyz(frame) -> np.ndarray:
-    return np.array(matrix_to_zyz(quat_to_matrix(np.asarray(frame, float)[3:7])))
+    return np.array(matrix_to_zyz(_rotation(frame)))
+
+
+def _frame2T(frame) -> np.ndarray:
+    return pose_to_matrix(frame_to_pose(frame))
+
+
+def _T2frame(T) -> np.ndarray:
+    return pose_to_frame(matrix_to_pose(T))
 
 
 def _filled(value: float, name: str):
@@ -202,8 +214,8 @@ BUILTINS: dict[str, object] = {
     "frame_zyz": frame_zyz,
     "rpy": _rpy,
     "zyz": _zyz,
-    "frame2T": pose_to_matrix,
-    "T2frame": matrix_to_pose,
+    "frame2T": _frame2T,
+    "T2frame": _T2frame,
 }
 
 _EXTRA: dict[str, Callable[..., object]] = {}

@@ -26,7 +26,7 @@ import numpy as np
 from matrol.language import ast
 from matrol.language.diagnostics import Diagnostic, MatrolError, Severity, error
 from matrol.motion.arm import INTERPOLATIONS, TIMING_LAWS, Arm, MotionError
-from matrol.motion.pose import as_pose, offset_base, offset_tool
+from matrol.motion.pose import as_frame, frame_to_pose, offset_base, offset_tool, pose_to_frame
 from matrol.runtime.compiler import FRAME_FN, HERE_FN, compile_expr
 from matrol.runtime.values import MatrolTypeError, assign_index, truth
 
@@ -231,9 +231,12 @@ class Interpreter:
         self._loops: dict[int, list] = {}
         self._stack: list[int] = []
         namespace[FRAME_FN] = self._frame
-        namespace[HERE_FN] = arm.here
+        namespace[HERE_FN] = self._here
 
     # --- helpers the compiled code calls ---------------------------------------------
+
+    def _here(self) -> np.ndarray:
+        return pose_to_frame(self.arm.here())
 
     def _frame(self, key: int | str) -> np.ndarray:
         try:
@@ -330,9 +333,9 @@ class Interpreter:
             return -1
         if kind == "frame":
             value = self._eval(op.b)
-            self.frames[op.a] = pose = as_pose(_pose_value(value))
+            self.frames[op.a] = frame = as_frame(_pose_value(value))
             if isinstance(op.a, str):
-                self.ns[op.a] = pose
+                self.ns[op.a] = frame
             return None
         if kind == "global":
             shared = self.shared
@@ -417,7 +420,7 @@ class Interpreter:
         return op.a
 
     def _pose(self, code: CodeType) -> np.ndarray:
-        return as_pose(_pose_value(self._eval(code)))
+        return frame_to_pose(_pose_value(self._eval(code)))
 
     def _for_init(self, op: Op):
         start_c, stop_c, step_c = op.c

@@ -18,6 +18,7 @@ import numpy as np
 from matrol.language import ast
 from matrol.language.diagnostics import Diagnostic, Severity
 from matrol.motion.arm import Arm
+from matrol.motion.pose import pose_to_frame
 from matrol.robots.backend import Backend, SafetyStop
 from matrol.runtime.builtins import make_namespace
 from matrol.runtime.interpreter import Interpreter, ProgramError
@@ -163,7 +164,7 @@ class Run:
             "control_rate_hz": 1.0 / backend.dt,
             "final": {
                 "q": backend.q.tolist(),
-                "tcp": arm.here().tolist(),
+                "tcp": pose_to_frame(arm.here()).tolist(),
                 "gripper": backend.gripper,
             },
             "frames": {str(k): v.tolist() for k, v in interp.frames.items()},
@@ -226,8 +227,9 @@ class _CsvLog:
         # The state at the start of the tick, when the desired pose was sampled for it.
         run = self._run
         b, arm = run.backend, run.arm
-        tcp = b.model.tcp_pose(arm.q_tick)
-        values = np.concatenate((arm.q_tick, arm.qd_tick, tcp, arm.x_d, b.wrench))
+        tcp = pose_to_frame(b.model.tcp_pose(arm.q_tick))
+        target = pose_to_frame(arm.x_d)
+        values = np.concatenate((arm.q_tick, arm.qd_tick, tcp, target, b.wrench))
         self._writer.writerow(
             [f"{b.time - b.dt:.6f}", run.interpreter.line]
             + [f"{v:.9g}" for v in values.tolist()]

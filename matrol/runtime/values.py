@@ -3,7 +3,7 @@
 Scalars are Python ints and floats, vectors 1-D arrays (row and column vectors are
 not told apart, so `[1 2 3]'` is `[1 2 3]`), matrices 2-D arrays, strings str.
 Frames are 7-vectors [x y z qw qx qy qz]; `F + d` with a 3- or 6-vector d offsets
-the frame in base coordinates (matrol.motion.pose.offset_base) instead of adding
+the frame in base coordinates (matrol.motion.pose.offset_frame) instead of adding
 elementwise. Indexing is 1-based. Truth follows Matlab's IF: all elements nonzero
 and not empty.
 
@@ -19,7 +19,7 @@ import operator
 
 import numpy as np
 
-from matrol.motion.pose import offset_base
+from matrol.motion.pose import offset_frame
 
 
 class MatrolTypeError(TypeError):
@@ -58,13 +58,13 @@ def _is_pose_offset(a: object, b: object) -> bool:
 
 def add(a: object, b: object) -> object:
     if _is_pose_offset(a, b):
-        return offset_base(a, b)
+        return offset_frame(a, b)
     return _arith(a, b, np.add)
 
 
 def sub(a: object, b: object) -> object:
     if _is_pose_offset(a, b):
-        return offset_base(a, -b)
+        return offset_frame(a, -b)
     return _arith(a, b, np.subtract)
 
 

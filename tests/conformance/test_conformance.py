@@ -4,8 +4,8 @@ Every `programs/*.mrl` is loaded and run on the kinematic backend; the `% expect
 comment lines say what must come out. Each file may hold several of them:
 
     % expect: globals a=6 b=[1 2 3] s='text' ok=true     final variable values
-    % expect: pose 0.5 0 0.8 0.7071 0 0.7071 0 tol 0.0005 final TCP [x y z qw qx qy qz]
-    % expect: frame 2 0.5 0.1 0.8 0.7071 0 0.7071 0       a FRAME's stored value
+    % expect: pose 0.5 0 0.8 0.7071 0 -0.7071 0 tol 0.0005 final TCP [x y z qw qx qy qz]
+    % expect: frame 2 0.5 0.1 0.8 0.7071 0 -0.7071 0       a FRAME's stored value
     % expect: joint 3 0.3 tol 0.002                       final joint angle (1-based)
     % expect: gripper 0                                   final gripper opening
     % expect: time 0.25 tol 0.002                         simulated time at the end, s

@@ -40,7 +40,7 @@ _LISTING = (resources.data_dir("programs") / "visual_servo.mrl").read_text()
 
 CORPUS: tuple[str, ...] = (
     _LISTING,
-    "FRAME 1 = [0.5 0 0.8 0.7071 0 0.7071 0]\nMOVE 1\nAPPRO 1 + [0 0 0.1], 0.05\nSTOP\n",
+    "FRAME 1 = [0.5 0 0.8 0.7071 0 -0.7071 0]\nMOVE 1\nAPPRO 1 + [0 0 0.1], 0.05\nSTOP\n",
     "GLOBAL n\nn = 0\nLABEL loop\nn = n + 1\nIF n < 3 THEN GOTO loop\nEND\n",
     "FOR i = 1 TO 5 STEP 2\n  x(i) = i^2\nNEXT i\nfor k = [1 -2 3]'\n  y = k'\nnext\n",
     "REPEAT\n  ! err = step()\n  ! if err > 1:\n  !     err = 1\nUNTIL err < 0.01 || ~ok\n",
@@ -48,7 +48,7 @@ CORPUS: tuple[str, ...] = (
     "SPEED 0.2; ACC 0.5; TRAJECTORY joint, quintic\nNULLMOVE 1, 0.3\nFORCE 1, [0 0 -5]\n",
     "x = [1 -2; 3 - 4]; s = 'it''s'; t = \"tab\\t\"\nz = f(x, 1:3)(2).b' .* 2 ./ 4 .^ 2\n",
     "GOSUB setup\nTDEPART [0 0 0.15]\nDEPART 0.1\nSTOP\nLABEL setup\nFRAME 2 = HERE\nRETURN\n",
-    "v = [0 0 1.1 ...\n     0.707 0 0.707 0]\nIF v(3) > 1 && not done THEN MOVE v ELSE STOP\n",
+    "v = [0 0 1.1 ...\n     0.707 0 -0.707 0]\nIF v(3) > 1 && not done THEN MOVE v ELSE STOP\n",
 )
 
 _KEYWORDS = (

@@ -12,7 +12,7 @@ from matrol.language.lint import TRAJECTORY_MODES, lint, lint_source
 from matrol.language.loader import load_program
 from matrol.language.parser import parse
 
-F1 = "FRAME 1 = [0.0, 0.0, 1.1, 0.707, 0, 0.707, 0]'\n"  # the listing's frames
+F1 = "FRAME 1 = [0.0, 0.0, 1.1, 0.707, 0, -0.707, 0]'\n"  # the listing's frames
 F2 = "FRAME 2 = [-0.393,0.0,0.85,0.707,0,0.707,0]'\n"
 
 

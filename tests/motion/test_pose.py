@@ -1,4 +1,5 @@
-"""Poses: matrix round trips, validation, composition and MatRoL offsets."""
+"""Poses: matrix round trips, validation, composition, MatRoL offsets, and the crossing
+between a program's frames and tool poses."""
 
 import math
 
@@ -8,19 +9,23 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from matrol.motion.pose import (
+    as_frame,
     as_pose,
+    frame_to_pose,
     matrix_to_pose,
     offset_base,
+    offset_frame,
     offset_tool,
     pose_compose,
     pose_error,
     pose_inverse,
+    pose_to_frame,
     pose_to_matrix,
     quat_norm_error,
 )
 from matrol.motion.rotations import quat_normalize, rpy_to_matrix
 
-FRAME1 = [0.5, 0.0, 0.3, 0.707, 0.0, 0.707, 0.0]  # the listing's FRAME 1 style
+FRAME1 = [0.5, 0.0, 0.3, 0.707, 0.0, 0.707, 0.0]  # a pose: tool z along +x
 num = st.floats(-2.0, 2.0, allow_nan=False)
 poses = (
     st.lists(num, min_size=7, max_size=7)
@@ -131,3 +136,38 @@ def test_pose_error_and_norm_error():
     assert np.isclose(quat_norm_error([0, 0, 0, 1.02, 0, 0, 0]), 0.02)
     assert quat_norm_error(as_pose([0, 0, 0, 3, 1, 0, 0])) < 1e-15
     assert np.allclose(as_pose([0, 0, 0, 3, 4, 0, 0])[3:], quat_normalize([3, 4, 0, 0]))
+
+
+# ---- frames (the program's notation) and poses ---------------------------------------
+
+
+def test_a_frame_reads_its_quaternion_as_matlabs_quat2dcm():
+    """MATLAB's documented example, quat2dcm([1 0 1 0]) = [0 0 -1; 0 1 0; 1 0 0], is the
+    rotation block of the frame: the listing's (0.707, 0, 0.707, 0) has tool z along -x."""
+    pose = frame_to_pose([0.0, 0.0, 1.1, 1.0, 0.0, 1.0, 0.0])
+    R = pose_to_matrix(pose)[:3, :3]
+    assert np.allclose(R, [[0, 0, -1], [0, 1, 0], [1, 0, 0]], atol=1e-12)
+    assert np.allclose(pose[:3], [0.0, 0.0, 1.1])
+
+
+@given(poses)
+def test_frames_and_poses_cross_both_ways(p):
+    frame = pose_to_frame(p)
+    assert frame[3] >= 0.0
+    assert same_pose(frame_to_pose(frame), p)
+    # Matrices mean the same on both sides of the crossing.
+    T = pose_to_matrix(p)
+    assert same_pose(frame_to_pose(T), p)
+    assert same_pose(frame_to_pose(as_frame(T)), p)
+
+
+def test_a_frame_keeps_its_written_sign_and_is_normalised():
+    frame = as_frame([0.1, 0.2, 0.3, -2.0, 0.0, 2.0, 0.0])
+    assert np.allclose(frame, [0.1, 0.2, 0.3, -math.sqrt(0.5), 0.0, math.sqrt(0.5), 0.0])
+    assert np.allclose(frame_to_pose(frame)[3:], [-math.sqrt(0.5), 0.0, -math.sqrt(0.5), 0.0])
+
+
+@given(poses, st.lists(num, min_size=6, max_size=6))
+def test_a_frame_offset_is_the_pose_offset(p, d):
+    frame = pose_to_frame(p)
+    assert same_pose(frame_to_pose(offset_frame(frame, d)), offset_base(p, d))

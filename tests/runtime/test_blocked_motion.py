@@ -21,7 +21,7 @@ class _WallAt(KinematicBackend):
             self.q[:] = before
 
 
-PROGRAM = """FRAME 1 = [0.45 0 0.8 0.707 0 0.707 0]
+PROGRAM = """FRAME 1 = [0.45 0 0.8 0.707 0 -0.707 0]
 MOVE 1
 {force}
 MOVE 1 + [0.1 0 0]

@@ -27,7 +27,7 @@ from matrol.runtime.interpreter import Interpreter
 from matrol.runtime.runner import Run, RunOptions
 from matrol.runtime.scheduler import Scheduler, Task
 
-F1 = "[0.5 0 0.8 0.7071 0 0.7071 0]"
+F1 = "[0.5 0 0.8 0.7071 0 -0.7071 0]"
 
 
 @functools.cache

@@ -23,7 +23,7 @@ import pytest
 
 from matrol.language.diagnostics import error
 from matrol.language.parser import parse
-from matrol.motion.pose import pose_error
+from matrol.motion.pose import frame_to_pose, pose_error
 from matrol.robots.kinematic import KinematicBackend
 from matrol.robots.model import RobotModel
 from matrol.runtime.interpreter import ProgramError
@@ -37,7 +37,7 @@ NULL_TCP_TOL = 1e-3  # m
 BRAKE_MARGIN = 1.05
 """The brake decelerates at the limit; finite differences of J(q) qd add about 1%."""
 
-F1 = (0.5, 0.0, 0.8, 0.7071, 0.0, 0.7071, 0.0)  # tool z along base +x
+F1 = (0.5, 0.0, 0.8, 0.7071, 0.0, -0.7071, 0.0)  # tool z along base +x
 
 
 @functools.cache
@@ -99,11 +99,11 @@ def trapezoid_duration(distance: float, v: float, a: float) -> float:
 
 TARGETS = [
     F1,
-    (0.5, 0.2, 0.6, 0.7071, 0.0, 0.7071, 0.0),
+    (0.5, 0.2, 0.6, 0.7071, 0.0, -0.7071, 0.0),
     (0.6, -0.2, 0.5, 0.0, 1.0, 0.0, 0.0),  # tool pointing down
-    (0.45, 0.15, 0.65, 0.5, 0.5, 0.5, 0.5),
-    (-0.393, 0.0, 0.85, 0.707, 0.0, 0.707, 0.0),  # the listing's FRAME 2
-    (0.3, -0.4, 0.9, 0.9239, 0.0, 0.3827, 0.0),
+    (0.45, 0.15, 0.65, 0.5, -0.5, -0.5, -0.5),
+    (-0.393, 0.0, 0.85, 0.707, 0.0, -0.707, 0.0),  # behind, tool back toward the base
+    (0.3, -0.4, 0.9, 0.9239, 0.0, -0.3827, 0.0),
 ]
 
 
@@ -115,6 +115,21 @@ def test_move_reaches_its_frame(target, interpolation):
     trace = traced(f"FRAME 1 = {frame(target)}\nTRAJECTORY {interpolation}\nMOVE 1\np = HERE\n")
     assert trace.run.status == "ok", trace.run.error
     dp, angle = pose_error(trace.run.namespace["p"], np.array(target))
+    assert dp < POS_TOL and angle < ANGLE_TOL, (dp, math.degrees(angle))
+
+
+def test_the_listing_reaches_its_frames_by_joint_moves():
+    """The listing's own frames, FRAME 1 then FRAME 2, from home. (Straight lines from
+    home do not get there: the wrist would pass its limit, a plan-time error; the default
+    MuJoCo cell starts the arm at FRAME 1.)"""
+    trace = traced(
+        "FRAME 1 = [0.0, 0.0, 1.1, 0.707, 0, 0.707, 0]'\n"
+        "FRAME 2 = [-0.393,0.0,0.85,0.707,0,0.707,0]'\n"
+        "TRAJECTORY JOINT\nMOVE 1\nMOVE 2\np = HERE\n"
+    )
+    assert trace.run.status == "ok", trace.run.error
+    frame_2 = np.array([-0.393, 0, 0.85, 0.707, 0, 0.707, 0])
+    dp, angle = pose_error(trace.run.namespace["p"], frame_2)
     assert dp < POS_TOL and angle < ANGLE_TOL, (dp, math.degrees(angle))
 
 
@@ -137,10 +152,10 @@ def test_trajectory_joint_moves_reach_their_frames(law):
 
 LINES = [
     # start, goal, SPEED, ACC
-    (F1, (0.5, 0.0, 0.6, 0.7071, 0.0, 0.7071, 0.0), 1.0, 1.0),
-    (F1, (0.65, 0.0, 0.7, 0.7071, 0.0, 0.7071, 0.0), 0.3, 0.5),
-    (F1, (0.4, 0.1, 0.7, 0.7071, 0.0, 0.7071, 0.0), 0.5, 0.5),
-    (F1, (0.45, 0.15, 0.65, 0.5, 0.5, 0.5, 0.5), 0.3, 0.5),  # turning on the way
+    (F1, (0.5, 0.0, 0.6, 0.7071, 0.0, -0.7071, 0.0), 1.0, 1.0),
+    (F1, (0.65, 0.0, 0.7, 0.7071, 0.0, -0.7071, 0.0), 0.3, 0.5),
+    (F1, (0.4, 0.1, 0.7, 0.7071, 0.0, -0.7071, 0.0), 0.5, 0.5),
+    (F1, (0.45, 0.15, 0.65, 0.5, -0.5, -0.5, -0.5), 0.3, 0.5),  # turning on the way
     ((0.6, -0.2, 0.5, 0.0, 1.0, 0.0, 0.0), (0.4, 0.2, 0.6, 0.0, 1.0, 0.0, 0.0), 0.5, 1.0),
 ]
 
@@ -220,7 +235,7 @@ def test_rotation_in_place_duration_matches_the_angular_trapezoid():
     trace = traced(source)
     assert trace.run.status == "ok", trace.run.error
     idx = trace.during(6)
-    goal = trace.run.interpreter.frames[2]
+    goal = frame_to_pose(trace.run.interpreter.frames[2])
     angles = np.array([pose_error(trace.tcp[i], goal)[1] for i in idx])
     positions = np.linalg.norm(trace.tcp[idx, :3] - goal[:3], axis=1)
     assert positions.max() < LINE_TOL  # it turns in place
@@ -237,7 +252,7 @@ def test_a_move_too_fast_for_the_joints_is_slowed_and_keeps_its_time_plan():
     """SPEED 1 sideways at FRAME 1 would ask joint 1 for more than its 1 rad/s. The
     planner checks the joint rates along the line and stretches the move instead: no
     joint saturates, the TCP keeps the straight line and stays on its (slower) plan."""
-    goal = (0.5, 0.4, 0.8, 0.7071, 0.0, 0.7071, 0.0)
+    goal = (0.5, 0.4, 0.8, 0.7071, 0.0, -0.7071, 0.0)
     trace, idx = _line_move(F1, goal, 1.0, 1.0)
     assert trace.run.arm.max_joint_speed_ratio < 0.95
     p0, p1 = trace.tcp[idx[0] - 1, :3], np.array(goal[:3])

@@ -63,12 +63,12 @@ def test_trajectory_joint_minjerk_moves():
     """TRAJECTORY JOINT MINJERK used to fail every MOVE with "a jerk-limited (MINJERK)
     law needs a finite jerk limit per axis": the arm gave the joint line no jerk limit.
     It now moves, on the Cartesian rise time a_max / j_max, and reaches the frame."""
-    run = _run("FRAME 1 = [0.5 0 0.8 0.7071 0 0.7071 0]\nTRAJECTORY JOINT MINJERK\nMOVE 1\n")
+    run = _run("FRAME 1 = [0.5 0 0.8 0.7071 0 -0.7071 0]\nTRAJECTORY JOINT MINJERK\nMOVE 1\n")
     assert run.execute() == "ok", run.error
     tcp = run.arm.here()
     assert abs(tcp[:3] - [0.5, 0.0, 0.8]).max() < 5e-4
     # Slower than the joint trapezoid of the same move (the jerk limit costs time).
-    trapezoid = _run("FRAME 1 = [0.5 0 0.8 0.7071 0 0.7071 0]\nTRAJECTORY JOINT\nMOVE 1\n")
+    trapezoid = _run("FRAME 1 = [0.5 0 0.8 0.7071 0 -0.7071 0]\nTRAJECTORY JOINT\nMOVE 1\n")
     assert trapezoid.execute() == "ok"
     assert run.backend.time > trapezoid.backend.time
 
@@ -112,7 +112,7 @@ def test_robot_q_is_a_snapshot_not_a_live_view():
     the backend updates in place: q0 followed the robot, so "where was I" comparisons
     always said "nowhere". robot.q (qd, target, wrench) now return read-only copies."""
     run = _run(
-        "FRAME 1 = [0.5 0 0.8 0.7071 0 0.7071 0]\n"
+        "FRAME 1 = [0.5 0 0.8 0.7071 0 -0.7071 0]\n"
         "q0 = robot.q\n"
         "t0 = robot.target\n"
         "MOVE 1\n"
@@ -179,7 +179,7 @@ def test_a_stop_mid_move_does_not_jump_the_velocity():
     changed the TCP velocity by about Kp v dt at once, 20 rad/s^2 from 1 rad/s (the
     limit is 4). The brake now starts at the sample's time: the deceleration stays
     within the Cartesian limits from the first braking tick on."""
-    source = "FRAME 1 = [0.5 0 0.8 0.7071 0 0.7071 0]\nSPEED 0.5\nMOVE 1\n"
+    source = "FRAME 1 = [0.5 0 0.8 0.7071 0 -0.7071 0]\nSPEED 0.5\nMOVE 1\n"
     run = Run(parse(source, "regress.mrl"), KinematicBackend(_model()), RunOptions(max_time=0.7))
     model = run.backend.model
     twists = []
