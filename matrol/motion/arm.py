@@ -190,9 +190,9 @@ class Arm:
                 j = int(np.argmax(outside))
                 raise MotionError(
                     f"the straight line to {_fmt_pose(line.goal)} takes joint "
-                    f"{model.joint_names[j]} past its limit ({math.degrees(q[j]):.0f} deg needed "
+                    f"{model.joint_names[j]} past its limit ({math.degrees(q[j]):.1f} deg needed "
                     f"{100 * (k - 0.5) / PATH_SAMPLES:.0f}% of the way, the limit is "
-                    f"{math.degrees(model.q_min[j] if q[j] < 0 else model.q_max[j]):.0f}); "
+                    f"{math.degrees(model.q_min[j] if q[j] < 0 else model.q_max[j]):.1f}); "
                     "TRAJECTORY JOINT gets there, or MOVE through a frame in between"
                 )
             tau = xd_d / timing.sample(t)[1]
