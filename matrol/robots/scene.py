@@ -8,28 +8,29 @@ contact excludes, keyframe and robot parameters are not copied anywhere) and add
   one force-limited servo. The pads are centred on the arm's `tcp` site, so the TCP is the
   grasp centre; the tool length is read from pa10.xml, never restated;
 - the furniture of the scene and its letter cubes (5 cm, a marker on every face):
-  "default": a cube table in front, seeded random non-overlapping cubes on it, and a
-  drop shelf behind the robot; "placed": a low bench, each cube at a stated pose (blind
+  "default": a cube table along -x, seeded random cubes on it, and a drop shelf between
+  the robot and the table; "placed": a low bench, each cube at a stated pose (blind
   picks in tests and labs); "empty": the arm alone, as on the kinematic backend.
 
 The arm's velocity servos become integrating ones (`_integrating_servos`), and the scene
 sets the physics options itself (step, integrator, friction cone, sleeping).
 
 Default scene geometry (base frame = world, z up, m). The listing's FRAME 1 =
-[0 0 1.1 | 0.707 0 0.707 0] turns the tool z axis to +x, horizontal, 1.1 m up; the camera
-looks along it from 45 mm above, so the cubes lie ahead and below: table top 0.95, cube
-centres in x 0.45..0.62, |y| <= 0.18, 14 to 18 deg below the camera axis (half the
-vertical field of view is 25 deg) and within 19 deg of it sideways. The arm starts at
-FRAME 1 (READY_Q): the model's home posture, tool forward and down at x 0.58, z 0.71,
-lies inside the space the cube table needs. FRAME 2 = [-0.393 0 0.85 | same] releases
-the held cube behind the robot with its centre 0.85 m up: the drop shelf's top is
-0.85 - 0.025 = 0.825, and it is narrow (x -0.44..-0.37) so that the flange behind the
-cube at FRAME 2, and the forearm at FRAME 1, clear it. docs/scene.md has the reasoning,
-and what the listing's move to FRAME 2 does to this shelf.
+[0 0 1.1 | 0.707 0 0.707 0] puts the TCP 1.1 m up with tool z (the approach) along -x and
+tool x up; the camera looks along tool z from 45 mm above the axis, so the cubes lie ahead
+(-x) and below: table top 0.88, cube centres in x -0.69..-0.62, |y| <= 0.25, 16 to 19 deg
+below the camera axis (their near lower corners 22 deg; half the vertical field of view is
+25 deg). FRAME 2 = [-0.393 0 0.85 | same] holds the cube out over a narrow drop shelf
+between the robot and the table, top 0.812: the held cube hangs tilted by the approach's
+incline (15 deg), its lowest edge 31 mm below its centre, and slides in over the shelf
+with 7 mm to spare. The table is that low, and the cube region that shallow, because on
+`APPRO 2 + [0.05 0 0 0 0 0]` the held cube descends toward FRAME 2 as it crosses the
+table's near edge (x -0.58); the arm starts at FRAME 1 (READY_Q). docs/scene.md has the
+measurements.
 
 Tool frame (the flange frame: z = approach axis toward the object; x, y as link7): the
-fingers close along y; the camera sits 45 mm to tool -x of the axis ("above" the fingers
-at FRAME 1, where tool -x is world up) and looks along +z.
+fingers close along y; the camera sits 45 mm to tool +x of the axis ("above" the fingers
+at FRAME 1, where tool x is world up) and looks along +z, its image upright there.
 """
 
 from __future__ import annotations
@@ -59,22 +60,38 @@ SERVO_TAU = 0.01
 
 CUBE_SIZE = 0.05
 CUBE_DENSITY = 600.0  # kg/m^3, wood: 75 g a cube
-CUBE_TABLE_TOP = 0.95
-CUBE_TABLE_X = (0.38, 0.92)  # near and far edges
+CUBE_TABLE_TOP = 0.88
+CUBE_TABLE_X = (-1.0, -0.58)  # far and near edges
 CUBE_TABLE_Y = 0.35  # half width
-CUBE_REGION_X = (0.45, 0.62)  # cube centres are drawn here
-CUBE_REGION_Y = 0.18
+CUBE_REGION_X = (-0.69, -0.62)  # cube centres are drawn here
+CUBE_REGION_Y = 0.25
 CUBE_MIN_DISTANCE = 0.10
 """Centre to centre, m: an open finger (59 mm from the grasped cube's centre) clears a
 neighbour's corner (35 mm from its centre)."""
+GRASP_LANE = (0.30, 0.10)
+"""Length and half width, m, of the strip a grasp sweeps, from the cube's centre out along
+the normal of its face toward +x (the face the tracker picks from FRAME 1): the hand and
+the pre-grasp pose 0.15 back lie in it, below the cubes' tops, and an open finger or the
+palm reaches 60 mm to the side of the axis, a neighbour's corner 35 mm more."""
+SIGHT_HALF_WIDTH = 0.07
+"""m: no cube stands nearer than this to the line from another cube to the wrist camera at
+FRAME 1 (OBSERVATION_XY): the faces the camera sees are 25 mm to either side of it, and
+the cube in front up to 35 mm more."""
+OBSERVATION_XY = (0.08, 0.0)
+"""The wrist camera's position at FRAME 1 (x, y), m: 79 mm behind the TCP along tool z."""
 PLACEMENT_TRIES = 2000
-DROP_X = (-0.44, -0.37)
-DROP_Y = 0.25
-DROP_TOP = 0.825
-READY_Q = (0.0, -0.850423, 0.0, 1.068512, 0.0, 1.352676, 0.0)
-"""Start posture of the furnished scenes: the TCP at the listing's FRAME 1, as the
-kinematic controller reaches it from the model's home. The home itself (tool forward and
-down, TCP at x 0.58, z 0.71) lies where the cube table has to be."""
+DROP_X = (-0.44, -0.36)
+DROP_Y = 0.08
+DROP_TOP = 0.812
+"""Below FRAME 2's held cube, tilted by the 15 deg incline: lowest edge 0.85 - 0.031."""
+READY_Q = (0.0, 0.850426, 0.0, -1.068558, 0.0, -1.352665, 0.0)
+"""Start posture of the default scene: the TCP at the listing's FRAME 1, the arm in its
+x-z plane with the elbow toward +x, away from the cubes (S2 48.7, E1 -61.2, W1 -77.5 deg).
+It keeps the listing's route clear: at FRAME 2 this branch bends W1 by 23 deg and its
+elbow stays high over the robot's base; the other branch (elbow toward the cubes) needs
+W1 = 135 deg at FRAME 1. From the model's home (tool forward and down, TCP at x 0.58,
+z 0.71) the listing's `move 1` cannot start: its straight line turns the tool by 127 deg
+and would take W1 past its limit."""
 BENCH_TOP = 0.30
 """Scene "placed": a low work table, so that the tool can reach cubes from above."""
 BENCH_X = (0.30, 0.90)
@@ -88,8 +105,8 @@ FRICTION_SURFACE = 0.6  # wood on wood, tables and cubes
 SENSOR_RADIUS, SENSOR_LENGTH, SENSOR_MASS = 0.045, 0.03, 0.25
 PALM_HALF = (0.02, 0.06, 0.02)
 PALM_MASS = 0.35
-CAMERA_OFFSET_X = -0.045
-"""The camera's distance from the tool axis along tool x (negative: the -x side)."""
+CAMERA_OFFSET_X = 0.045
+"""The camera's distance from the tool axis along tool x (the +x side: up at FRAME 1)."""
 CAMERA_HOUSING_HALF = (0.012, 0.016, 0.012)
 CAMERA_MASS = 0.05
 CAMERA_FOVY_DEG = 50.0
@@ -194,26 +211,52 @@ def yaw_quat(yaw: float) -> Array:
 def random_cubes(letters: str, seed: int) -> list[Cube]:
     """Cubes at seeded random, non-overlapping positions and yaws on the cube table.
 
-    Dart throwing: each centre is drawn uniformly in CUBE_REGION_* and kept if it is at
-    least CUBE_MIN_DISTANCE from those already placed. ValueError if there is no room."""
+    Dart throwing: each centre is drawn uniformly in CUBE_REGION_*, its yaw uniformly in
+    [-pi, pi), and the draw is kept if it is at least CUBE_MIN_DISTANCE from the cubes
+    already placed and neither it nor they stand in another's grasp lane or line of sight
+    (`_in_the_way`). ValueError if there is no room."""
     rng = np.random.default_rng(seed)
     z = CUBE_TABLE_TOP + CUBE_SIZE / 2
-    placed: list[Array] = []
+    placed: list[tuple[Array, float]] = []
     cubes = []
     for key, letter in zip(cube_keys(letters), letters, strict=True):
         for _ in range(PLACEMENT_TRIES):
             xy = np.array([rng.uniform(*CUBE_REGION_X), rng.uniform(-CUBE_REGION_Y, CUBE_REGION_Y)])
-            if all(np.hypot(*(xy - p)) >= CUBE_MIN_DISTANCE for p in placed):
+            yaw = rng.uniform(-math.pi, math.pi)
+            if all(
+                np.hypot(*(xy - p)) >= CUBE_MIN_DISTANCE
+                and not _in_the_way(p, w, xy)
+                and not _in_the_way(xy, yaw, p)
+                for p, w in placed
+            ):
                 break
         else:
             raise ValueError(
                 f"no room for {len(letters)} cubes on the table with seed {seed} "
                 f"(placed {len(placed)}); use fewer cubes or another seed"
             )
-        placed.append(xy)
-        yaw = rng.uniform(-math.pi, math.pi)
+        placed.append((xy, yaw))
         cubes.append(Cube(key, letter, np.concatenate((xy, [z], yaw_quat(yaw)))))
     return cubes
+
+
+def _in_the_way(a: Array, yaw: float, b: Array) -> bool:
+    """Whether a cube at `b` (x, y) stands where grasping or seeing the cube at `a` (yaw
+    `yaw`) needs room. Its grasp lane: along u, the normal of a's side face nearest +x
+    (at yaw wrapped into [-pi/4, pi/4]), 0 <= (b - a).u <= GRASP_LANE[0] and
+    |(b - a).v| < GRASP_LANE[1] with v = u turned +90 deg. Its line of sight: b lies
+    between a and OBSERVATION_XY, within SIGHT_HALF_WIDTH of the line joining them."""
+    face = yaw - (math.pi / 2) * round(yaw / (math.pi / 2))
+    d = b - a
+    u = np.array([math.cos(face), math.sin(face)])
+    along, side = float(d @ u), float(d[1] * u[0] - d[0] * u[1])
+    if 0.0 <= along <= GRASP_LANE[0] and abs(side) < GRASP_LANE[1]:
+        return True
+    sight = np.asarray(OBSERVATION_XY) - a
+    length = float(np.hypot(*sight))
+    along = float(d @ sight) / length
+    side = float(d[1] * sight[0] - d[0] * sight[1]) / length
+    return 0.0 <= along <= length and abs(side) < SIGHT_HALF_WIDTH
 
 
 def placed_cubes(letters: str, poses: Mapping[str, ArrayLike]) -> list[Cube]:
@@ -380,9 +423,9 @@ def _add_tool(spec) -> dict:
     _box(root, "camera_housing", CAMERA_HOUSING_HALF, (CAMERA_OFFSET_X, 0, cam_z), CAMERA_MASS,
          rgba=dark)  # fmt: skip
     cam_pos = np.array([CAMERA_OFFSET_X, 0.0, palm_front + 0.001])
-    # MuJoCo cameras look along their -z with y up in the image: camera x = -tool y,
-    # y = -tool x, z = -tool z, so the image's right is -tool y and its up is -tool x.
-    cam_R = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+    # MuJoCo cameras look along their -z with y up in the image: camera x = tool y,
+    # y = tool x, z = -tool z, so the image's right is +tool y and its up is +tool x.
+    cam_R = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
     cam_quat = np.zeros(4)
     mujoco.mju_mat2Quat(cam_quat, cam_R.ravel())
     cam = root.add_camera(name=CAMERA, pos=cam_pos.tolist(), quat=cam_quat.tolist())
@@ -472,8 +515,7 @@ def _add_world(spec, name: str) -> None:
     floor_mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "floor"
     wb.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.05],
                 material="floor")  # fmt: skip
-    # The cube table and the bench stand on four legs; the drop shelf is a bridge on two
-    # legs at its ends, so that the elbow, low behind the robot at FRAME 1, passes under it.
+    # The cube table and the bench stand on four legs, the drop shelf on two.
     tables = {
         "default": (
             ("cube_table", CUBE_TABLE_X, CUBE_TABLE_Y, CUBE_TABLE_TOP, (-1, 1)),

@@ -279,7 +279,7 @@ def test_conformance_programs_reach_their_frames_under_physics(model, path: Path
     backend = _backend(model)
     run = Run(load_program(path), backend, RunOptions(max_time=max_time))
     assert run.execute() == "ok", run.error
-    pose = run.arm.here()
+    pose = np.array(run.report()["final"]["tcp"])  # a frame, as the header states it
     assert np.linalg.norm(pose[:3] - expected[:3]) < 2e-3
     q = expected[3:] / np.linalg.norm(expected[3:])
     angle = 2.0 * np.degrees(np.arccos(min(1.0, abs(float(pose[3:] @ q)))))

@@ -83,15 +83,15 @@ def test_bad_parameters_are_one_line_errors(kwargs: dict, message: str) -> None:
 
 
 def test_random_cubes_are_seeded_apart_and_on_the_table() -> None:
-    first = sc.random_cubes("MATROL", seed=5)
-    again = sc.random_cubes("MATROL", seed=5)
-    other = sc.random_cubes("MATROL", seed=6)
-    assert [c.key for c in first] == ["M", "A", "T", "R", "O", "L"]
+    first = sc.random_cubes("MATR", seed=5)
+    again = sc.random_cubes("MATR", seed=5)
+    other = sc.random_cubes("MATR", seed=6)
+    assert [c.key for c in first] == ["M", "A", "T", "R"]
     for a, b in zip(first, again, strict=True):
         np.testing.assert_array_equal(a.pose, b.pose)
     assert any(not np.allclose(a.pose, b.pose) for a, b in zip(first, other, strict=True))
     for seed in range(20):
-        cubes = sc.random_cubes("ABCD", seed)
+        cubes = sc.random_cubes(sc.DEFAULT_CUBES, seed)
         xy = np.array([c.pose[:2] for c in cubes])
         assert np.all(xy[:, 0] >= sc.CUBE_REGION_X[0]) and np.all(xy[:, 0] <= sc.CUBE_REGION_X[1])
         assert np.all(np.abs(xy[:, 1]) <= sc.CUBE_REGION_Y)
@@ -101,6 +101,22 @@ def test_random_cubes_are_seeded_apart_and_on_the_table() -> None:
             assert c.pose[2] == pytest.approx(sc.CUBE_TABLE_TOP + sc.CUBE_SIZE / 2)
             assert np.linalg.norm(c.pose[3:]) == pytest.approx(1.0)
             assert c.pose[4] == 0.0 and c.pose[5] == 0.0  # yaw only: resting on a face
+        for a in cubes:
+            yaw = 2 * np.arctan2(a.pose[6], a.pose[3])
+            assert not any(sc._in_the_way(a.pose[:2], yaw, b.pose[:2]) for b in cubes if b is not a)
+
+
+def test_a_neighbour_in_the_grasp_lane_or_the_line_of_sight_is_in_the_way() -> None:
+    a = np.array([-0.65, 0.0])
+    # The face toward +x at yaw 0 and at every quarter turn of it; 30 deg: the lane turns.
+    for yaw in (0.0, np.pi / 2, -np.pi, 3.0):
+        assert sc._in_the_way(a, yaw, a + [0.12, 0.06])
+        assert not sc._in_the_way(a, yaw, a + [0.0, 0.12])
+        assert not sc._in_the_way(a, yaw, a + [-0.12, 0.0])  # behind it, away from the robot
+    turned = np.radians(30.0)
+    assert sc._in_the_way(a, turned, a + 0.2 * np.array([np.cos(turned), np.sin(turned)]))
+    # Out of the lane (the face looks 40 deg to the side) but between the cube and the camera.
+    assert sc._in_the_way(a, np.radians(40.0), a + [0.2, 0.0])
 
 
 def test_scenes_compile_with_their_parameters() -> None:
@@ -190,7 +206,8 @@ def test_camera_mount_looks_along_the_approach_axis() -> None:
     s = sc.build_scene("empty")
     T = s.camera_in_tool
     np.testing.assert_allclose(T[:3, 2], [0, 0, 1], atol=1e-12)  # optical axis = tool z
-    np.testing.assert_allclose(T[:3, 0], [0, -1, 0], atol=1e-12)  # image right = -tool y
+    np.testing.assert_allclose(T[:3, 0], [0, 1, 0], atol=1e-12)  # image right = +tool y
+    np.testing.assert_allclose(T[:3, 1], [-1, 0, 0], atol=1e-12)  # image down = -tool x
     assert T[0, 3] == pytest.approx(sc.CAMERA_OFFSET_X) and T[1, 3] == 0.0
     assert T[2, 3] < -0.05  # behind the TCP, at the palm
     m = s.model
@@ -253,10 +270,13 @@ def test_frame_1_sees_the_cubes_and_their_markers(seed: int) -> None:
     scene = sc.build_scene("default", seed=seed, cubes="ABC")
     backend = MujocoBackend(RobotModel.load(), scene)
     try:
+        # FRAME 1 as the listing means it: tool z (the approach) along -x, tool x up.
         np.testing.assert_allclose(
-            backend.model.tcp_pose(backend.q), [0, 0, 1.1, 0.7071, 0, 0.7071, 0], atol=1e-4
+            backend.model.tcp_pose(backend.q), [0, 0, 1.1, 0.7071, 0, -0.7071, 0], atol=1e-4
         )
         K, T_cam = backend.camera_matrix(), backend.camera_pose()
+        np.testing.assert_allclose(T_cam[:2, 3], sc.OBSERVATION_XY, atol=0.002)
+        np.testing.assert_allclose(T_cam[:3, 1], [0, 0, -1], atol=1e-4)  # the image is upright
         w, h = backend.camera_size
         for cube in scene.cubes:
             for face in markers.FACES:
