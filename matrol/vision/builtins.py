@@ -11,23 +11,25 @@ Namespace variables, updated at every delivered camera frame while a pattern is 
     atk_seen   whether the pattern was seen in the latest frame
     atk_time   capture time of the last frame that saw it, s (nan before)
 
-vsm_Rot(atk_pos, atk_rot) returns [xc, ex, ey]: xc the new reference frame
-[x y z qw qx qy qz] it gave the controller, ex the remaining position error (m) and ey the
-remaining orientation error (rad), as the camera saw them (matrol.vision.servo). It is
-meant to be called every tick in a loop, as the listing does; it applies a correction
-only when a new measurement has arrived since its last call and otherwise returns its
-previous answer and keeps the target. While the pattern is not seen it holds the pose;
-after `timeout` seconds without a sighting (counted from the later of the last sighting
-and the start of the servo episode) it raises VisionError naming the pattern, which the
-interpreter reports as a runtime error at the escape's line.
+vsm_Rot(atk_pos, atk_rot) returns [xc, ex, ey]: xc the new reference it gave the
+controller, as a MatRoL frame [x y z qw qx qy qz] (matrol.motion.pose.pose_to_frame), ex
+the remaining position error (m) and ey the remaining orientation error (rad), as the
+camera saw them (matrol.vision.servo). It is meant to be called every tick in a loop, as
+the listing does; it applies a correction only when a new measurement has arrived since
+its last call and otherwise returns its previous answer and keeps the target. While the
+pattern is not seen it holds the pose; after `timeout` seconds without a sighting (counted
+from the later of the last sighting and the start of the servo episode) it raises
+VisionError naming the pattern, which the interpreter reports as a runtime error at the
+escape's line.
 
 Servo parameters (vsm_config; docs/vision.md):
 
     Kg        K_g, the fraction of the correction applied per camera frame      0.5
     standoff  distance from the grasp pose back along tool z, m                 0.15
-    grip      the grasp pose of the TCP in the tracked face's marker frame (4x4);
-              default: at the cube centre, tool z into the face, tool x down the
-              face (-marker y): the fingers close horizontally on the side faces
+    grip      the grasp pose of the TCP in the tracked face's marker frame (4x4, or a
+              frame); default: at the cube centre, tool z into the face, tool x up
+              the face (+marker y, the camera's side): the fingers close horizontally
+              on the side faces
     incline   tilt of the approach, rad: the grasp pose turned about the marker's x
               axis so that tool z points down into the cube by this angle   15 deg
     T_d       the desired marker pose in the camera frame (4x4); by default it
@@ -50,9 +52,10 @@ DEFAULT_GAIN = 0.5
 DEFAULT_STANDOFF = 0.15
 DEFAULT_TIMEOUT = 2.0
 DEFAULT_INCLINE = math.radians(15.0)
-"""Approach tilt: with the tool level at the cubes' height (0.975 m) the flange and the
-wrist sensor, 4.5 cm in radius about the tool axis, pass 2 cm below the cube table's top
-(0.95 m); 15 deg lifts them clear for cubes up to about 0.55 m out (docs/vision.md)."""
+"""Approach tilt. The listing departs from the grasp along the tool axis (TDEPART
+[0 0 -0.1]): level, that would drag the cube along the table; at 15 deg it lifts it 26 mm,
+which keeps it clear of the table's near edge on the way to FRAME 2. The cube then hangs
+tilted by the incline at FRAME 2, and lands 9 mm beyond it (docs/vision.md)."""
 VISION_NAMES = ("atks", "vsm_Rot", "vsm_config")
 
 
@@ -61,9 +64,10 @@ class VisionError(RuntimeError):
 
 
 def _default_grip(cube_size: float) -> Array:
-    """TCP at the cube centre, tool z = -marker z, tool x = -marker y, tool y = -marker x."""
+    """TCP at the cube centre, tool z = -marker z (into the face), tool x = +marker y (up
+    the face, where the camera sits), tool y = +marker x: the fingers close horizontally."""
     G = np.eye(4)
-    G[:3, :3] = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+    G[:3, :3] = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
     G[:3, 3] = [0.0, 0.0, -cube_size / 2]
     return G
 
@@ -121,10 +125,10 @@ def _transform(value, what: str) -> Array | None:
     if value is None:
         return None
     T = np.asarray(value, dtype=float)
-    if T.shape == (7,):
-        from matrol.motion.pose import pose_to_matrix
+    if T.shape == (7,):  # a MatRoL frame value
+        from matrol.motion.pose import frame_to_pose, pose_to_matrix
 
-        return pose_to_matrix(T)
+        return pose_to_matrix(frame_to_pose(T))
     if T.shape != (4, 4) or not np.all(np.isfinite(T)):
         raise ValueError(f"vsm_config: {what} is a 4x4 transform or a 7-vector frame")
     return T
@@ -142,7 +146,7 @@ class _Servo:
 
     def start(self) -> None:
         """A new episode: the reference starts at the TCP, at rest."""
-        from matrol.motion.pose import pose_to_matrix
+        from matrol.motion.pose import pose_to_frame, pose_to_matrix
         from matrol.vision.servo import PBVS, desired_marker_in_camera
 
         s = self.session
@@ -152,10 +156,10 @@ class _Servo:
         here = s.arm.here()
         self.T_ref = pose_to_matrix(here)
         self.used_frame = -1
-        self.result = [here, math.inf, math.inf]
+        self.result = [pose_to_frame(here), math.inf, math.inf]
 
     def __call__(self, atk_pos=None, atk_rot=None) -> list:
-        from matrol.motion.pose import matrix_to_pose
+        from matrol.motion.pose import matrix_to_pose, pose_to_frame
         from matrol.vision.servo import ServoLimits
 
         s = self.session
@@ -189,10 +193,10 @@ class _Servo:
                              arm.acc * model.a_max, arm.acc * model.alpha_max)  # fmt: skip
         step = self.pbvs.step(T_c, seen.T_r, self.T_ref, limits)
         self.T_ref = step.target
-        xc = matrix_to_pose(step.target)
-        arm.set_target(xc)
+        pose = matrix_to_pose(step.target)
+        arm.set_target(pose)
         s.note_step(step, seen.t_capture)
-        self.result = [xc, step.ex, step.ey]
+        self.result = [pose_to_frame(pose), step.ex, step.ey]
         return self.result
 
 

@@ -9,6 +9,7 @@ import pytest
 from vision_harness import MOUNT, SERVO_ONLY, cube_pose, model, synthetic_run
 
 from matrol.language.parser import parse
+from matrol.motion.pose import pose_error, pose_to_frame
 from matrol.robots.kinematic import KinematicBackend
 from matrol.runtime.runner import Run
 from matrol.vision.servo import rotation_exp
@@ -16,7 +17,7 @@ from matrol.vision.servo import rotation_exp
 ONE_DEG = math.radians(1.0)
 
 
-@pytest.mark.parametrize("x, y, yaw", [(0.55, 0.1, 0.4), (0.7, -0.12, -0.6)])
+@pytest.mark.parametrize("x, y, yaw", [(-0.62, 0.1, 0.4), (-0.69, -0.2, -0.6)])
 def test_servo_reaches_the_grasp_approach_pose(x, y, yaw):
     run, session = synthetic_run(SERVO_ONLY.format(duration=2.5), cube_pose(x, y, yaw))
     assert run.execute() == "ok", run.error
@@ -29,6 +30,9 @@ def test_servo_reaches_the_grasp_approach_pose(x, y, yaw):
     ns = run.namespace
     assert ns["atk_seen"] is True and ns["atk_pos"].shape == (3,)
     assert ns["ex"] < 1e-3 and ns["ey"] < ONE_DEG
+    # xc is a program value: a frame, as HERE gives it, not the controller's pose.
+    p, o = pose_error(ns["xc"], pose_to_frame(run.arm.here()))
+    assert p < 1e-3 and o < ONE_DEG
 
 
 def test_the_listing_loop_exits_on_its_thresholds():
@@ -42,7 +46,7 @@ REPEAT
 UNTIL (ex < 0.005) && (ey < 0.06);
 TDEPART [0 0 0.15];
 """
-    run, session = synthetic_run(src, cube_pose(0.6, 0.0, 0.3))
+    run, session = synthetic_run(src, cube_pose(-0.65, 0.0, 0.3))
     assert run.execute() == "ok", run.error
     [ep] = session.report()
     assert ep["t_end"] < run.backend.time - 0.5  # closed when TDEPART took over
@@ -53,7 +57,7 @@ TDEPART [0 0 0.15];
 
 def test_hidden_pattern_times_out_at_the_escape_line():
     src = SERVO_ONLY.format(duration=10)
-    run, session = synthetic_run(src, cube_pose(0.6, 0.0, 0.0), hidden=True)
+    run, session = synthetic_run(src, cube_pose(-0.65, 0.0, 0.0), hidden=True)
     assert run.execute() == "error"
     msg = run.error.message
     assert "'A'" in msg and "not seen" in msg and "timeout" in msg
@@ -66,13 +70,13 @@ def test_hidden_pattern_times_out_at_the_escape_line():
 
 def test_vsm_rot_without_atks_is_an_error():
     src = "! [xc,ex,ey] = vsm_Rot([], []);\n"
-    run, _ = synthetic_run(src, cube_pose(0.6, 0.0, 0.0))
+    run, _ = synthetic_run(src, cube_pose(-0.65, 0.0, 0.0))
     assert run.execute() == "error"
     assert "atks" in run.error.message
 
 
 def test_atks_rejects_a_letterless_pattern():
-    run, _ = synthetic_run("! atks('?');\n", cube_pose(0.6, 0.0, 0.0))
+    run, _ = synthetic_run("! atks('?');\n", cube_pose(-0.65, 0.0, 0.0))
     assert run.execute() == "error"
     assert "no marker for '?'" in run.error.message
 
@@ -85,7 +89,7 @@ def test_one_correction_per_camera_frame():
         "  ! changes = changes + (not np.array_equal(xc, last)); last = xc",
     )
     src = src.replace("move 1;", "move 1;\n! calls = 0; changes = 0; last = 0")
-    run, session = synthetic_run(src, cube_pose(0.6, 0.0, 0.0))
+    run, session = synthetic_run(src, cube_pose(-0.65, 0.0, 0.0))
     assert run.execute() == "ok", run.error
     ns = run.namespace
     assert ns["calls"] > 900  # one per tick
@@ -94,12 +98,12 @@ def test_one_correction_per_camera_frame():
 
 def test_vsm_config_reads_and_sets():
     src = "! c0 = vsm_config(); c1 = vsm_config(Kg=0.3, timeout=1.5, incline=0.1)\n"
-    run, session = synthetic_run(src, cube_pose(0.6, 0.0, 0.0))
+    run, session = synthetic_run(src, cube_pose(-0.65, 0.0, 0.0))
     assert run.execute() == "ok", run.error
     assert run.namespace["c0"]["Kg"] == 0.5
     assert run.namespace["c1"]["Kg"] == 0.3 and session.config.timeout == 1.5
     for bad in ("vsm_config(Kg=0)", "vsm_config(speed=1)", "vsm_config(T_d=[1, 2])"):
-        run, _ = synthetic_run(f"! {bad}\n", cube_pose(0.6, 0.0, 0.0))
+        run, _ = synthetic_run(f"! {bad}\n", cube_pose(-0.65, 0.0, 0.0))
         assert run.execute() == "error"
         assert "vsm_config" in run.error.message
 
@@ -111,7 +115,7 @@ def test_camera_mount_error_is_absorbed():
     err[:3, :3] = rotation_exp(np.array([math.radians(1.2), math.radians(-1.6), 0.0]))
     err[:3, 3] = [0.003, -0.004, 0.0]
     run, session = synthetic_run(
-        SERVO_ONLY.format(duration=2.5), cube_pose(0.6, 0.05, 0.3), true_mount=MOUNT @ err
+        SERVO_ONLY.format(duration=2.5), cube_pose(-0.65, 0.05, 0.3), true_mount=MOUNT @ err
     )
     assert run.execute() == "ok", run.error
     [ep] = session.report()

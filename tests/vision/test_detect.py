@@ -144,16 +144,18 @@ def test_ambiguity_is_decided_by_the_prior_only_when_the_image_cannot():
 
 def test_side_and_top_faces_of_a_cube_are_both_detected(detector):
     """OpenCV 5's default minMarkerDistanceRate (0.125) groups the side face with the
-    foreshortened top face above it and drops the side one."""
+    foreshortened top face above it and drops the side one. At the servo's goal view (tool
+    15 deg down) the top face shows 31 px tall above the 85 px side face."""
     from vision_harness import MOUNT
 
-    from matrol.motion.pose import pose_to_matrix
+    from matrol.vision.builtins import ServoConfig
     from matrol.vision.servo import inverse
 
-    faces = cube_faces(cube_pose(0.6, 0.0, 0.0), 0, 0.05)
-    tcp = pose_to_matrix([0.0, 0.0, 1.1, 0.7071068, 0.0, 0.7071068, 0.0])
+    cube = cube_pose(-0.65, 0.05, 0.3)
+    tcp = cube @ markers.marker_in_cube("+x", 0.05) @ ServoConfig().grip_in_marker()
+    faces = cube_faces(cube, 0, 0.05)
     T_cam_inv = inverse(tcp @ MOUNT)
     img = render_faces(INTRINSICS, [(T_cam_inv @ T, tex, s) for T, tex, s in faces])
     heights = sorted(np.ptp(c[:, 1]) for i, c in detector.detect_list(img) if i == 0)
     assert len(heights) == 2
-    assert heights[0] < 10.0 < heights[1]  # the top face edge-on, the side face open
+    assert heights[0] < 0.5 * heights[1]  # the top face foreshortened, the side face open

@@ -12,11 +12,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from matrol.robots import scene as sc
+
 os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering, headless
 pytestmark = pytest.mark.slow
 
 SEEDS = range(int(os.environ.get("MATROL_SEEDS", "3")))
 LISTING = Path(__file__).resolve().parents[2] / "programs" / "visual_servo.mrl"
+RESTING_Z = sc.CUBE_TABLE_TOP + sc.CUBE_SIZE / 2
 VSM_LINE = 25  # the `! [xc,ex,ey] = vsm_Rot(atk_pos,atk_rot);` line of the listing
 _RESULTS: dict = {}
 
@@ -71,20 +74,17 @@ def test_listing_servos_onto_cube_a_and_grasps_it(seed):
     assert ep["pattern"] == "A"
     assert ep["t_5mm_6deg"] is not None, run.error
     assert ep["final_pos_err_m"] < 0.006 and ep["final_ori_err_rad"] < math.radians(6.0)
-    assert peak_z > 0.975 + 0.02, "cube A was not lifted off the table"
+    assert peak_z > RESTING_Z + 0.02, "cube A was not lifted off the table"
 
 
-@pytest.mark.xfail(
-    reason="the default cell cannot place at FRAME 2 with the listing unchanged: the APPRO "
-    "line's sweep meets the arm and the shelf (docs/scene.md, docs/vision.md)",
-    strict=False,
-)
 @pytest.mark.parametrize("seed", SEEDS)
 def test_listing_releases_cube_a_at_frame_2(seed):
     run, status, _ = _run(seed)
     a = run.backend.object_poses()["A"]
     assert status == "ok", run.error
     assert math.hypot(a[0] + 0.393, a[1]) < 0.015
+    assert a[2] == pytest.approx(sc.DROP_TOP + sc.CUBE_SIZE / 2, abs=0.002)  # upright on it
+    assert run.report()["limits"]["arm_contact_ticks"] == 0
 
 
 def test_hidden_cube_ends_in_the_timeout_error():
@@ -103,4 +103,4 @@ def test_grasp_survives_a_camera_mount_error():
     run, status, peak_z = _run(2, camera_error=(0.005, 2.0))
     [ep, *_] = run.report()["servo"]
     assert ep["t_end"] > ep["t_start"]
-    assert peak_z > 0.975 + 0.02, f"cube A was not lifted ({run.error})"
+    assert peak_z > RESTING_Z + 0.02, f"cube A was not lifted ({run.error})"

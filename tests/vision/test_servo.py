@@ -64,7 +64,7 @@ def _world_loop(mount_true, mount_nominal, gain, frames, start_offset):
     """An ideal arm (the TCP is the reference at each frame) with an exact camera."""
     cfg = ServoConfig()
     G = cfg.grip_in_marker()
-    marker = _T([0.0, 0.0, 0.3], [0.6, 0.1, 0.975])  # marker in the base frame
+    marker = _T([0.0, 0.0, 0.3], [-0.65, 0.1, 0.905])  # marker in the base frame
     goal = marker @ G  # the TCP pose wanted
     T_d = desired_marker_in_camera(G, mount_nominal)
     servo = PBVS(T_d, mount_nominal, gain, 30.0)

@@ -16,7 +16,7 @@ from matrol.vision.servo import inverse
 from matrol.vision.synthetic import SyntheticCamera, cube_faces
 from matrol.vision.tracker import CameraNoise, Tracker
 
-OBSERVE = [0.0, 0.0, 1.1, 0.7071068, 0.0, 0.7071068, 0.0]  # the listing's FRAME 1
+OBSERVE = [0.0, 0.0, 1.1, 0.7071068, 0.0, -0.7071068, 0.0]  # the listing's FRAME 1 (a pose)
 
 
 def _tracker(camera, tcp, **kw) -> Tracker:
@@ -91,7 +91,7 @@ def _view(cube, tcp_pose, noise=1.0, seed=0, frames=20, rate=30.0):
     return tr, out
 
 
-def _goal_tcp(cube, face="-x", incline=0.0):
+def _goal_tcp(cube, face="+x", incline=0.0):
     """The servo's goal TCP pose; level by default, the view nearest fronto-parallel."""
     M = cube @ markers.marker_in_cube(face, 0.05)
     return matrix_to_pose(M @ ServoConfig(incline=incline).grip_in_marker())
@@ -100,24 +100,25 @@ def _goal_tcp(cube, face="-x", incline=0.0):
 def test_the_face_nearest_the_tool_is_tracked_and_kept():
     """A cube turned 44 deg shows two side faces almost alike: the one nearer the tool's
     current direction is chosen, and hysteresis keeps it frame after frame."""
-    cube = cube_pose(0.55, 0.0, math.radians(44.0))
+    cube = cube_pose(-0.62, 0.0, math.radians(44.0))
     tr, ms = _view(cube, np.array(OBSERVE), frames=15)
     seen = [m for m in ms if m.seen]
     assert len(seen) >= 14
     assert all(m.faces >= 2 for m in seen)
     normals = np.array([(m.T_r @ MOUNT @ m.T_c)[:3, 2] for m in seen])
-    # The -x face turned by 44 deg has its normal at yaw 180 + 44: toward the robot and -y.
-    expected = np.array([-math.cos(math.radians(44.0)), -math.sin(math.radians(44.0)), 0.0])
+    # The +x face turned by 44 deg has its normal at yaw 44: toward the robot and +y (the
+    # -y face, at -46 deg, is the other one in view).
+    expected = np.array([math.cos(math.radians(44.0)), math.sin(math.radians(44.0)), 0.0])
     assert np.all(normals @ expected > math.cos(math.radians(3.0)))
 
 
 def test_orientation_does_not_chatter_at_the_goal_view():
     """At the goal view with camera noise the tracked orientation stays within a few
     tenths of a degree of the truth (ARToolKit chattered by about 6 deg here)."""
-    cube = cube_pose(0.55, 0.05, 0.2)
+    cube = cube_pose(-0.62, 0.05, 0.2)
     tcp = _goal_tcp(cube)
     tr, ms = _view(cube, tcp, noise=1.0, frames=40)
-    truth = inverse(pose_to_matrix(tcp) @ MOUNT) @ cube @ markers.marker_in_cube("-x", 0.05)
+    truth = inverse(pose_to_matrix(tcp) @ MOUNT) @ cube @ markers.marker_in_cube("+x", 0.05)
     errors = [math.degrees(rotation_angle(m.T_c[:3, :3], truth[:3, :3])) for m in ms if m.seen]
     assert len(errors) == 40
     assert max(errors) < 0.6
