@@ -1,19 +1,23 @@
-"""How the two readings of the listing's FRAME 2 fit the PA10: the evidence for the cell.
+"""How the two readings of the listing's frames fit the PA10: the evidence for the convention.
 
-The listing's frames carry q = (0.707, 0, 0.707, 0), a quarter turn about y. Read as the
-tool's orientation (matrol's convention so far) the approach axis points along base +x at
-FRAME 1 and FRAME 2: at FRAME 2 (x = -0.393) the hand points back toward the robot. Read
-the other way the approach points along -x: the hand reaches out, away from the robot.
-For each reading this measures, on the kinematic model:
+The listing's frames carry q = (0.707, 0, 0.707, 0), a quarter turn about y. matrol reads
+a frame as Matlab's quat2dcm does (the rotation block is R(q)^T, matrol.motion.pose.
+frame_to_pose), which points the approach axis along base -x at FRAME 1 and FRAME 2: at
+FRAME 2 (x = -0.393) the hand reaches out, away from the robot ("minus_x", the default
+cell of matrol.robots.scene). Read as the tool's orientation itself (R(q), matrol's
+reading before) the approach points along +x: at FRAME 2 the hand points back toward the
+robot ("plus_x"). For each reading this measures, on the kinematic model:
 
 - the smallest wrist bend |W1| over the IK solutions for FRAME 2 (the housing meets the
   forearm beyond about 110 deg in the MuJoCo cell);
 - the closest approach of the arm's links (capsules of matrol/robots/models/pa10.xml, the
-  tool excluded) to a drop plate under FRAME 2 (x -0.42..-0.37, |y| < 0.25, z 0.78..0.825)
-  while the listing's put runs from a grasp 15 deg inclined at the cube table: APPRO
-  2 + [0.05 0 0 0 0 0] at SPEED 1, MOVE 2, TDEPART [0 0 -0.1]. Negative is penetration.
-  The arm starts at FRAME 1 in the IK solution with the smallest |W1| + |S1|, and the
-  largest |W1| met on the way is reported too.
+  tool excluded) to a drop plate under FRAME 2 while the listing's put runs from a grasp
+  15 deg inclined at the cube table: APPRO 2 + [0.05 0 0 0 0 0] at SPEED 1, MOVE 2,
+  TDEPART [0 0 -0.1]. Negative is penetration. For minus_x the plate and the grasp are
+  the default cell's (its drop shelf, a cube at the middle of its cube region) and the
+  arm starts at its READY_Q; for plus_x they are the mirror image (cube table along +x,
+  the plate the same), the arm starting at the FRAME 1 posture with the smallest
+  |W1| + |S1|. The largest |W1| met on the way is reported too.
 
 Usage: python benchmarks/bench_listing_frames.py
 Last line: {"plus_x_min_w1_deg", "minus_x_min_w1_deg", "plus_x_plate_clearance_mm",
@@ -29,22 +33,29 @@ import mujoco
 import numpy as np
 
 from matrol.motion.arm import Arm
-from matrol.motion.pose import offset_base, offset_tool
+from matrol.motion.pose import as_pose, frame_to_pose, offset_base, offset_tool
 from matrol.motion.rotations import rpy_to_quat
+from matrol.robots import scene as sc
 from matrol.robots.kinematic import KinematicBackend
 from matrol.robots.model import RobotModel
 
-PLATE_LO = np.array([-0.42, -0.25, 0.78])
-PLATE_HI = np.array([-0.37, 0.25, 0.825])
-READINGS = {"plus_x": 1.0, "minus_x": -1.0}  # sign of the approach axis along base x
+LISTING_FRAME_1 = [0.0, 0.0, 1.1, 0.707, 0.0, 0.707, 0.0]
+LISTING_FRAME_2 = [-0.393, 0.0, 0.85, 0.707, 0.0, 0.707, 0.0]
+PLATE_LO = np.array([sc.DROP_X[0], -sc.DROP_Y, sc.DROP_TOP - sc.TABLE_THICKNESS])
+PLATE_HI = np.array([sc.DROP_X[1], sc.DROP_Y, sc.DROP_TOP])
+INCLINE = math.radians(15.0)
+READINGS = {"plus_x": as_pose, "minus_x": frame_to_pose}
+"""How each reading turns the listing's 7-vectors into tool poses."""
 
 
-def _frames(sign: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    q = np.array([0.707, 0.0, 0.707 * sign, 0.0])
-    frame1 = np.r_[[0.0, 0.0, 1.1], q]
-    frame2 = np.r_[[-0.393, 0.0, 0.85], q]
-    grasp_q = rpy_to_quat(0.0, sign * (math.pi / 2 + math.radians(15.0)), 0.0)
-    grasp = np.r_[[0.5 * sign, 0.0, 0.975], grasp_q]
+def _poses(reading: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """FRAME 1, FRAME 2 and the grasp pose (tool pitched INCLINE down into the cube)."""
+    read = READINGS[reading]
+    frame1, frame2 = read(LISTING_FRAME_1), read(LISTING_FRAME_2)
+    sign = 1.0 if reading == "plus_x" else -1.0  # the approach's direction along x
+    x = sign * abs(sum(sc.CUBE_REGION_X) / 2)
+    z = sc.CUBE_TABLE_TOP + sc.CUBE_SIZE / 2
+    grasp = np.r_[[x, 0.0, z], rpy_to_quat(0.0, sign * (math.pi / 2 + INCLINE), 0.0)]
     return frame1, frame2, grasp
 
 
@@ -89,11 +100,14 @@ class _Capsules:
         return best
 
 
-def put_clearance_mm(model: RobotModel, sign: float) -> tuple[float, float]:
+def put_clearance_mm(model: RobotModel, reading: str) -> tuple[float, float]:
     """(closest approach to the plate in mm, largest |W1| on the route in deg)."""
-    frame1, frame2, grasp = _frames(sign)
-    start = _ik_solutions(model, frame1)
-    q0 = start[np.argmin(np.abs(start[:, 5]) + np.abs(start[:, 0]))]
+    frame1, frame2, grasp = _poses(reading)
+    if reading == "minus_x":
+        q0 = np.array(sc.READY_Q)
+    else:
+        start = _ik_solutions(model, frame1)
+        q0 = start[np.argmin(np.abs(start[:, 5]) + np.abs(start[:, 0]))]
     backend = KinematicBackend(model, q0=q0)
     arm = Arm(backend)
     capsules = _Capsules(model)
@@ -122,10 +136,10 @@ def put_clearance_mm(model: RobotModel, sign: float) -> tuple[float, float]:
 def main() -> None:
     model = RobotModel.load()
     figures = {}
-    for name, sign in READINGS.items():
-        figures[f"{name}_min_w1_deg"] = round(min_wrist_bend_deg(model, _frames(sign)[1]), 1)
-    for name, sign in READINGS.items():
-        clearance, bend = put_clearance_mm(model, sign)
+    for name in READINGS:
+        figures[f"{name}_min_w1_deg"] = round(min_wrist_bend_deg(model, _poses(name)[1]), 1)
+    for name in READINGS:
+        clearance, bend = put_clearance_mm(model, name)
         figures[f"{name}_plate_clearance_mm"] = round(clearance, 1)
         figures[f"{name}_route_max_w1_deg"] = round(bend, 1)
     for name in READINGS:

@@ -72,7 +72,7 @@ def offset(seed: int, dist: float = 0.05, angle: float = math.radians(10.0)) -> 
     while True:
         d, w = rng.normal(size=3), rng.normal(size=3)
         off = np.concatenate((dist * d / np.linalg.norm(d), angle * w / np.linalg.norm(w)))
-        if off[0] > 0.01:  # tool x is nearly down: the fingers would reach the table
+        if off[0] < -0.01:  # tool x is nearly up: the fingers would reach the table
             continue
         moved = pose_to_matrix(offset_tool(identity, off))
         T_c = inverse(mount) @ inverse(moved) @ mount @ T_d

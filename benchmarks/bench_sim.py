@@ -1,8 +1,8 @@
 """Cost of the MuJoCo simulation: a motion program at 1 kHz without the camera, one frame.
 
 realtime_factor_no_camera: simulated over wall seconds of a MatRoL program (moves between
-the listing's FRAME 1 and poses over the cube table, in the default scene with three
-cubes) on the MuJoCo backend at 1 kHz: interpreter, trajectory, controller, physics and
+the listing's FRAME 1 and poses in front of the cube table, the tool 30 deg down, in the
+default scene with three cubes) on the MuJoCo backend at 1 kHz: interpreter, trajectory, controller, physics and
 wrist sensor, no rendering. Goal: at least 10.
 
 render_ms: one 640x480 wrist-camera frame (mujoco.Renderer, MUJOCO_GL=egl on software
@@ -36,9 +36,9 @@ PROGRAM = """FRAME 1 = [0.0, 0.0, 1.1, 0.707, 0, 0.707, 0]
 SPEED 0.5
 ACC 0.5
 FOR i = 1 TO 3
-    MOVE [0.45 0.1 1.05 0.5 0 0.866 0]
+    MOVE [-0.45 0.1 1.05 0.5 0 0.866 0]
     TDEPART [0 0 0.05]
-    MOVE [0.45 -0.1 1.05 0.5 0 0.866 0]
+    MOVE [-0.45 -0.1 1.05 0.5 0 0.866 0]
     MOVE 1
 NEXT i
 """
