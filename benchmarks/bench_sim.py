@@ -2,8 +2,8 @@
 
 realtime_factor_no_camera: simulated over wall seconds of a MatRoL program (moves between
 the listing's FRAME 1 and poses in front of the cube table, the tool 30 deg down, in the
-default scene with three cubes) on the MuJoCo backend at 1 kHz: interpreter, trajectory, controller, physics and
-wrist sensor, no rendering. Goal: at least 10.
+default scene with three cubes) on the MuJoCo backend at 1 kHz: interpreter, trajectory,
+controller, physics and wrist sensor, no rendering. Goal: at least 10.
 
 render_ms: one 640x480 wrist-camera frame (mujoco.Renderer, MUJOCO_GL=egl on software
 Mesa here), median of --frames after a warm-up; detect_ms: marker detection on that frame

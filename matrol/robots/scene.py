@@ -18,7 +18,7 @@ sets the physics options itself (step, integrator, friction cone, sleeping).
 Default scene geometry (base frame = world, z up, m). The listing's FRAME 1 =
 [0 0 1.1 | 0.707 0 0.707 0] puts the TCP 1.1 m up with tool z (the approach) along -x and
 tool x up; the camera looks along tool z from 45 mm above the axis, so the cubes lie ahead
-(-x) and below: table top 0.88, cube centres in x -0.69..-0.62, |y| <= 0.25, 16 to 19 deg
+(-x) and below: table top 0.88, cube centres in x -0.69..-0.62, |y| <= 0.25, 17 to 19 deg
 below the camera axis (their near lower corners 22 deg; half the vertical field of view is
 25 deg). FRAME 2 = [-0.393 0 0.85 | same] holds the cube out over a narrow drop shelf
 between the robot and the table, top 0.812: the held cube hangs tilted by the approach's
