@@ -9,10 +9,10 @@ floor(T fps) + 1 frames. (Should a tick span several frame periods, at a control
 below fps, the mp4 repeats the frame and the GIF shows it that much longer.)
 
 The scene camera is a MuJoCo free camera set here, not a camera of the scene model:
-SCENE_CAMERA's lookat, distance, azimuth and elevation give a three-quarter view from
-the front left of the robot (the camera stands at +x, -y and looks back past the
-robot) that shows the arm, the cube table and the drop shelf of the default scene, and
-the bench of scene "placed", whole. Sites (the TCP marker) are hidden, as in the wrist
+SCENE_CAMERA's lookat, distance, azimuth and elevation give a view from the robot's
+right (the camera stands at -y, a little toward +x, and looks across) that shows the
+arm, the cube table along -x and the drop shelf of the default scene, and the bench of
+scene "placed" along +x, whole. Sites (the TCP marker) are hidden, as in the wrist
 camera. On each frame: the simulated time and the current program line (cv2.putText),
 and with `inset=True` the wrist camera's picture (backend.render_wrist_camera()) at a
 quarter of the frame's width in the top right corner.
@@ -43,8 +43,8 @@ GIF_MAX_FPS = 50.0
 SIZE_RANGE = (16, 4096)
 GIF_MAX_FRAMES = 1500
 """60 s at 25 fps; W x H bytes a frame in memory (460 MB at 640 x 480)."""
-SCENE_CAMERA = {"lookat": (0.22, 0.0, 0.62), "distance": 2.35, "azimuth": 105.0,
-                "elevation": -28.0}  # fmt: skip
+SCENE_CAMERA = {"lookat": (-0.05, 0.0, 0.55), "distance": 2.7, "azimuth": 95.0,
+                "elevation": -24.0}  # fmt: skip
 """The free camera's placement: m and deg, MuJoCo's conventions (azimuth about +z from
 +x, elevation negative looking down)."""
 INSET_FRACTION = 0.25
