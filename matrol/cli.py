@@ -299,17 +299,23 @@ def cmd_lint(args) -> int:
 
     everything = []
     errors = 0
+    reported: set = set()  # a library included by several files is reported once
     for path in args.files:
         try:
             source = read_source(path)
         except MatrolError as exc:
             raise UsageError(exc.diagnostics[0].message) from None
-        diagnostics = lint_source(source, str(path), check_reach=not args.no_reach)
+        diagnostics = []
+        for d in lint_source(source, str(path), check_reach=not args.no_reach):
+            key = (str(Path(d.span.path).resolve()), d.span.line, d.span.col, d.code, d.message)
+            if key not in reported:
+                reported.add(key)
+                diagnostics.append(d)
         errors += sum(d.is_error for d in diagnostics)
         if args.format == "json":
             everything.extend(d.as_json() for d in diagnostics)
         else:
-            _print_diagnostics(diagnostics, source, sys.stdout)
+            _print_diagnostics(diagnostics, source, sys.stdout, str(path))
     if args.format == "json":
         print(json.dumps(everything, indent=2))
     return EXIT_PROGRAM if errors else EXIT_OK

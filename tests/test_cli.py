@@ -241,6 +241,18 @@ def test_lint_errors_exit_1_and_warnings_alone_exit_0(tmp_path, capsys):
     assert main(["lint", str(warn), str(bad)]) == 1  # any error among the files
 
 
+def test_lint_shows_an_included_files_error_on_its_own_line_once(tmp_path, capsys):
+    """A library's error is shown with the library's source line under the caret (not
+    the includer's line of the same number), and once when two files include it."""
+    lib = write(tmp_path, "lib.mrl", "LABEL up\nDEPART [0 0 0.05]\nx = (\nRETURN\n")
+    a = write(tmp_path, "a.mrl", 'INCLUDE "lib.mrl"\nGOSUB up\nMOVE 3\n')
+    b = write(tmp_path, "b.mrl", 'INCLUDE "lib.mrl"\nGOSUB up\n')
+    assert main(["lint", str(a), str(b)]) == 1
+    out = capsys.readouterr().out
+    assert out.count(f"{lib}:3:6: error[E001]") == 1
+    assert "3 | x = (" in out and "MOVE 3" not in out  # lib's line 3, not a.mrl's
+
+
 def test_lint_json_format_fields(tmp_path):
     """`matrol lint --format json`: a JSON list of diagnostics with exactly the fields
     path, line, col, end_line, end_col, severity, code, message, for all the files."""

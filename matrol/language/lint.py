@@ -72,14 +72,17 @@ def lint_source(
     """Lint the file `path` whose text is `source`, with the procedures it INCLUDEs.
 
     Syntax errors and missing INCLUDEs are returned as diagnostics. The INCLUDEd code
-    is what defines the labels and frames a program uses from a library, so it is
-    linted along; only `path`'s own diagnostics are returned (lint a library by itself).
+    is what defines the labels and frames a program uses from a library, and the
+    program is what calls and feeds the library's procedures, so they are linted
+    together: diagnostics in an included file come back at that file's path, after
+    `path`'s own.
     """
     try:
         program = load_program(path, source)
     except MatrolError as exc:
         return _sorted(exc.diagnostics)
-    return [d for d in lint(program, check_reach=check_reach) if d.span.path == path]
+    diags = lint(program, check_reach=check_reach)
+    return [d for d in diags if d.span.path == path] + [d for d in diags if d.span.path != path]
 
 
 def lint(program: ast.Program, *, check_reach: bool = True) -> list[Diagnostic]:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -151,15 +152,23 @@ def test_included_procedures_behind_the_loaders_end(tmp_path):
     assert lint(load_program(main), check_reach=False) == []
 
 
-def test_lint_source_uses_the_included_procedures_and_reports_on_its_file(tmp_path):
-    (tmp_path / "lib.mrl").write_text("STOP\nLABEL hello\nSPEED 7\nRETURN\n")
+def test_lint_source_checks_the_included_files_too(tmp_path):
+    lib = tmp_path / "lib.mrl"
+    lib.write_text("STOP\nLABEL hello\nSPEED 7\nGOSUB nowhere\nRETURN\n")
     main = tmp_path / "main.mrl"
     source = 'INCLUDE "lib.mrl"\nGOSUB hello\nGOSUB nope\nSTOP\n'
-    # hello comes from lib.mrl (no E101); lib.mrl's own SPEED 7 is reported when
-    # lib.mrl is linted, not here.
-    assert [(d.code, d.span.line) for d in lint_source(source, str(main))] == [("E101", 3)]
-    lib = tmp_path / "lib.mrl"
-    assert [(d.code, d.span.line) for d in lint_source(lib.read_text(), str(lib))] == [("E106", 3)]
+    # hello comes from lib.mrl (no E101 for it); lib.mrl's own diagnostics come back at
+    # its path, after the program's, including W202 for its top-level STOP, which never
+    # runs when included.
+    got = [(Path(d.span.path).name, d.code, d.span.line) for d in lint_source(source, str(main))]
+    assert got == [
+        ("main.mrl", "E101", 3),
+        ("lib.mrl", "W202", 1),
+        ("lib.mrl", "E106", 3),
+        ("lib.mrl", "E101", 4),
+    ]
+    got = [(d.code, d.span.line) for d in lint_source(lib.read_text(), str(lib))]
+    assert got == [("E106", 3), ("E101", 4)]
 
 
 def test_a_missing_include_is_a_diagnostic(tmp_path):
