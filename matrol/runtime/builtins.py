@@ -22,7 +22,7 @@ from matrol.motion.rotations import (
     rpy_to_quat,
     zyz_to_quat,
 )
-from matrol.runtime.values import OPERATORS, check_size
+from matrol.runtime.values import OPERATORS, ProgramAbort, check_size
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -111,6 +111,19 @@ def _frame2T(frame) -> np.ndarray:
 
 def _T2frame(T) -> np.ndarray:
     return pose_to_frame(matrix_to_pose(T))
+
+
+def _error(message, *args) -> None:
+    """Matlab's error(msg) or error(fmt, a, b, ...) (printf-style %s %d %g): the program
+    ends with that message as its runtime error, at the statement that called it."""
+    text = str(message)
+    if args:
+        try:
+            text = text % tuple(a.item() if isinstance(a, np.generic) else a for a in args)
+        except (TypeError, ValueError) as exc:
+            why = f"error(): the format {text!r} does not fit its arguments ({exc})"
+            raise ValueError(why) from None
+    raise ProgramAbort(text)
 
 
 def _filled(value: float, name: str):
@@ -214,6 +227,7 @@ BUILTINS: dict[str, object] = {
     "frame_zyz": frame_zyz,
     "rpy": _rpy,
     "zyz": _zyz,
+    "error": _error,
     "frame2T": _frame2T,
     "T2frame": _T2frame,
 }

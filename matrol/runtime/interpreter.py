@@ -28,7 +28,7 @@ from matrol.language.diagnostics import Diagnostic, MatrolError, Severity, error
 from matrol.motion.arm import INTERPOLATIONS, TIMING_LAWS, Arm, MotionError
 from matrol.motion.pose import as_frame, frame_to_pose, offset_base, offset_tool, pose_to_frame
 from matrol.runtime.compiler import FRAME_FN, HERE_FN, compile_expr
-from matrol.runtime.values import MatrolTypeError, assign_index, truth
+from matrol.runtime.values import MatrolTypeError, ProgramAbort, assign_index, truth
 
 STATEMENT_BUDGET = 10_000
 """Operations one tick may run without blocking or jumping back (a guard, not a limit
@@ -497,6 +497,8 @@ class Interpreter:
                     span.path, line.line, line.col, line.line, line.col + len(line.code)
                 )
             message = f"in `!` escape: {type(exc).__name__}: {exc}"
+        if isinstance(exc, ProgramAbort):  # error('...'): the program's words, as written
+            message = str(exc)
         if isinstance(exc, SystemExit):
             message = "exit() would end matrol: end the program with STOP"
             if op.kind == "escape":

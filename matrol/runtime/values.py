@@ -26,6 +26,10 @@ class MatrolTypeError(TypeError):
     """A value of the wrong kind for an operation (reported as a MatRoL runtime error)."""
 
 
+class ProgramAbort(Exception):
+    """Raised by the builtin `error(...)`: the program ends with its own message."""
+
+
 MAX_ELEMENTS = 10_000_000
 """Most elements a range or zeros/ones may make (80 MB): `1:1e9` would take 8 GB and
 seconds inside one tick, out of reach of --max-time and Ctrl-C."""
