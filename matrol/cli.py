@@ -113,7 +113,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--scene",
         metavar="NAME",
         help="mujoco scene: default (cube table, drop shelf, seeded cubes), placed (a low "
-        "bench, each cube at the program's FRAME cube_<LETTER>), empty (the arm alone)",
+        "bench, each cube at the program's FRAME cube_<LETTER>), empty (the arm alone), "
+        "word (seeded clutter on a low table and a free slot row; cubes MATROLXY)",
     )
     run.add_argument(
         "--cubes", metavar="LETTERS", help="letter cubes in the scene, repeats allowed (ABC)"

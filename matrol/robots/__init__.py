@@ -6,7 +6,7 @@ BACKENDS = ("kinematic", "mujoco")
 DEFAULT_SIMULATOR = "mujoco"
 """What `matrol run` and `matrol repl` use without --backend."""
 
-MUJOCO_OPTIONS = ("seed", "cubes", "scene", "poses", "max_force", "view")
+MUJOCO_OPTIONS = ("seed", "cubes", "scene", "poses", "min_gap", "max_force", "view")
 
 
 def prefer_offscreen() -> None:
@@ -25,10 +25,11 @@ def prefer_offscreen() -> None:
 def create_backend(name: str, rate_hz: float = 1000.0, robot: str = "pa10", **options):
     """A backend by name. Heavy imports (pinocchio, mujoco) happen only here.
 
-    mujoco options: scene ("default", "placed", "empty"), seed (int), cubes (letters,
-    repeats allowed), poses ({cube key: [x y z qw qx qy qz]}, scene "placed"), max_force
-    (N, the protective stop), view (open MuJoCo's viewer). Bad values raise ValueError
-    with a one-line message, before any physics runs."""
+    mujoco options: scene ("default", "placed", "empty", "word"), seed (int), cubes
+    (letters, repeats allowed), poses ({cube key: [x y z qw qx qy qz]}, scene "placed"),
+    min_gap (m, scene "word": the least distance between scattered cubes), max_force (N,
+    the protective stop), view (open MuJoCo's viewer). Bad values raise ValueError with a
+    one-line message, before any physics runs."""
     from matrol.robots.model import RobotModel
 
     if name == "kinematic":
@@ -60,6 +61,7 @@ def create_backend(name: str, rate_hz: float = 1000.0, robot: str = "pa10", **op
             seed=given("seed", 0),
             cubes=options.get("cubes"),
             poses=options.get("poses"),
+            min_gap=options.get("min_gap"),
         )
         return MujocoBackend(
             RobotModel.load(robot),

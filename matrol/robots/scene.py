@@ -10,7 +10,9 @@ contact excludes, keyframe and robot parameters are not copied anywhere) and add
 - the furniture of the scene and its letter cubes (5 cm, a marker on every face):
   "default": a cube table along -x, seeded random cubes on it, and a drop shelf between
   the robot and the table; "placed": a low bench, each cube at a stated pose (blind
-  picks in tests and labs); "empty": the arm alone, as on the kinematic backend.
+  picks in tests and labs); "empty": the arm alone, as on the kinematic backend; "word":
+  the placed scene's bench with seeded clutter (cubes as close as 5 mm, at any yaw) beyond
+  a free slot row where a program lays out a word, all seen from OBSERVATION_FRAME.
 
 The arm's velocity servos become integrating ones (`_integrating_servos`), and the scene
 sets the physics options itself (step, integrator, friction cone, sleeping).
@@ -27,6 +29,16 @@ with 7 mm to spare. The table is that low, and the cube region that shallow, bec
 `APPRO 2 + [0.05 0 0 0 0 0]` the held cube descends toward FRAME 2 as it crosses the
 table's near edge (x -0.58); the arm starts at FRAME 1 (READY_Q). docs/scene.md has the
 measurements.
+
+Scene "word" geometry (issue 5). Bench top 0.30, x 0.30..0.90, |y| <= 0.40. The slot row:
+slots on x = SLOT_ROW_X = 0.40 at SLOT_PITCH = 0.07 along y, up to 6 (|y| <= 0.175), in a
+strip x 0.34..0.46, |y| <= 0.25 that no scattered cube enters. The scatter region: every
+footprint corner in x 0.47..0.69, |y| <= 0.25; footprints (turned squares) at least
+WORD_MIN_GAP = 5 mm apart, measured exactly (`square_gap`). OBSERVATION_FRAME =
+[0.605 0 0.69 0 0 1 0] is tool-down with the camera 0.419 m above the top markers (46 px
+wide); the far bound of the scatter region keeps its corners out of the image corners
+that the open fingers hide. Tool-down picks there need W1 65..73 deg at the grasp and
+below 95 deg 20 cm above it; the observation itself 110.7 deg (docs/scene.md).
 
 Tool frame (the flange frame: z = approach axis toward the object; x, y as link7): the
 fingers close along y; the camera sits 45 mm to tool +x of the axis ("above" the fingers
@@ -47,8 +59,9 @@ from matrol.robots import markers
 
 Array = NDArray[np.float64]
 
-SCENES = ("default", "placed", "empty")
-"""default: random cubes on the table; placed: cubes at stated poses; empty: the arm alone."""
+SCENES = ("default", "placed", "empty", "word")
+"""default: random cubes on the table; placed: cubes at stated poses; empty: the arm alone;
+word: cubes scattered on a low table with a free slot row (issue 5's word experiment)."""
 DEFAULT_CUBES = "ABC"
 
 PHYSICS_DT_MAX = 0.001
@@ -96,6 +109,45 @@ BENCH_TOP = 0.30
 """Scene "placed": a low work table, so that the tool can reach cubes from above."""
 BENCH_X = (0.30, 0.90)
 BENCH_Y = 0.40
+
+# Scene "word" (issue 5: sort scattered cubes into a word). The table is the placed scene's
+# bench; the slot row lies across it nearest the robot, the scatter region beyond it.
+WORD_CUBES = "MATROLXY"
+"""Scene "word"'s default cubes: the word MATROL and two letters that are not in it."""
+SLOT_ROW_X = 0.40
+"""x of the slot row's centre line, m: the word is laid out along y here."""
+SLOT_ROW_Y = 0.25
+"""Half length of the slot strip along y, m: |y| <= 0.25."""
+SLOT_ROW_HALF_DEPTH = 0.06
+"""Half depth of the slot strip along x, m: x 0.34 .. 0.46 holds no scattered cube. An open
+finger reaches 59 mm from the tool axis, so a cube put in a slot with the fingers closing
+along x still clears the strip's edge."""
+SLOT_PITCH = 0.07
+"""Slot spacing along y, centre to centre, m (a 20 mm gap between cubes)."""
+SLOT_ROW_MAX = 6
+"""Letters the slot row holds: 6 x 0.07 spans |y| <= 0.175 (cube faces to 0.20)."""
+SLOT_Z = BENCH_TOP + CUBE_SIZE / 2
+"""Height of a cube's centre resting on the table (0.325): the TCP at a tool-down put."""
+SCATTER_X = (0.47, 0.69)
+"""Scene "word": the x range the scattered cubes' footprints lie in, m. The near bound
+leaves the slot strip a centimetre; the far one is where the open fingers start to hide
+the corners of the image from OBSERVATION_FRAME."""
+SCATTER_Y = 0.25
+"""Half width of the scatter region, m: every footprint corner has |y| <= 0.25."""
+WORD_MIN_GAP = 0.005
+"""m: the least distance between two scattered cubes' footprints (rotated squares)."""
+WORD_MAX_CUBES = 13
+"""Scene "word" takes at most this many cubes: every seed 0 .. 99 places 13 (14 fail for
+5 seeds in 100, 16 for 39)."""
+OBSERVATION_FRAME = (0.605, 0.0, 0.69, 0.0, 0.0, 1.0, 0.0)
+"""Scene "word": the MatRoL frame [x y z qw qx qy qz] from which the wrist camera sees every
+top marker in the scatter region and the slot row. Tool-down as the picks are (tool z
+down, tool x along -x, tool y along +y), so a pick turns the tool about the vertical only.
+The camera is 45 mm from the TCP toward the robot, at (0.56, 0, 0.769), 0.419 above the
+markers, looking straight down: the image's top is toward the robot (the slot row), its
+right is +y, a top marker is 46 px wide anywhere in it. The open fingers hide the image's
+bottom corners (the table beyond x 0.70 at |y| >= 0.19), outside the scatter region. The
+arm reaches it from home with W1 at 110.7 deg (IK)."""
 TABLE_THICKNESS = 0.03
 LEG_INSET = 0.03
 FRICTION_SURFACE = 0.6  # wood on wood, tables and cubes
@@ -173,16 +225,43 @@ class Scene:
     camera_in_tool: Array = field(default_factory=lambda: np.eye(4))
     """4x4 pose of the OpenCV camera frame (x right, y down, z forward) in the TCP frame."""
 
+    min_gap: float | None = None
+    """Scene "word": the least distance between scattered footprints it was built with."""
+
     def parameters(self) -> dict:
-        """The report's "scene" entry."""
-        return {
+        """The report's "scene" entry; scene "word" adds its table, scatter region, slot
+        row and observation frame (word_parameters)."""
+        table = {"default": CUBE_TABLE_TOP, "placed": BENCH_TOP, "word": BENCH_TOP}
+        entry = {
             "name": self.name,
             "seed": self.seed,
             "cubes": self.letters,
-            "table_height": {"default": CUBE_TABLE_TOP, "placed": BENCH_TOP}.get(self.name),
+            "table_height": table.get(self.name),
             "drop_height": DROP_TOP if self.name == "default" else None,
             "cube_size": CUBE_SIZE,
         }
+        if self.name == "word":
+            entry.update(word_parameters(WORD_MIN_GAP if self.min_gap is None else self.min_gap))
+        return entry
+
+
+def word_parameters(min_gap: float = WORD_MIN_GAP) -> dict:
+    """Scene "word"'s layout as plain numbers (m; frames as MatRoL writes them): the table,
+    the scatter region of the footprints, the slot row and the observation frame."""
+    return {
+        "table": {"top": BENCH_TOP, "x": list(BENCH_X), "y": [-BENCH_Y, BENCH_Y]},
+        "scatter_region": {"x": list(SCATTER_X), "y": [-SCATTER_Y, SCATTER_Y]},
+        "min_gap": min_gap,
+        "slot_row": {
+            "x": SLOT_ROW_X,
+            "y": [-SLOT_ROW_Y, SLOT_ROW_Y],
+            "strip_x": [SLOT_ROW_X - SLOT_ROW_HALF_DEPTH, SLOT_ROW_X + SLOT_ROW_HALF_DEPTH],
+            "pitch": SLOT_PITCH,
+            "max_letters": SLOT_ROW_MAX,
+            "z": SLOT_Z,
+        },
+        "observation_frame": list(OBSERVATION_FRAME),
+    }
 
 
 def cube_keys(letters: str) -> list[str]:
@@ -259,6 +338,108 @@ def _in_the_way(a: Array, yaw: float, b: Array) -> bool:
     return 0.0 <= along <= length and abs(side) < SIGHT_HALF_WIDTH
 
 
+def square_corners(xy: ArrayLike, yaw: float, side: float = CUBE_SIZE) -> Array:
+    """The corners (4, 2) of a square footprint of `side` centred at `xy` (x, y), turned by
+    `yaw` rad about z, counter-clockwise: xy + R(yaw) (+-side/2, +-side/2)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    h = side / 2
+    local = np.array([[h, h], [-h, h], [-h, -h], [h, -h]])
+    return np.asarray(xy, dtype=float)[:2] + local @ np.array([[c, s], [-s, c]])
+
+
+def square_gap(
+    a: ArrayLike, yaw_a: float, b: ArrayLike, yaw_b: float, side: float = CUBE_SIZE
+) -> float:
+    """The exact distance, m, between two square footprints of `side` (centres a, b; yaws
+    yaw_a, yaw_b); 0 when they touch or overlap.
+
+    Separating axes: two convex polygons are disjoint iff their projections on one of
+    their edge normals (here the two sides' directions of each square) do not overlap.
+    Disjoint, their distance is the least distance from a corner of one to an edge of
+    the other, over both ways round (a polygon's nearest point to the other is a corner
+    or lies on an edge whose nearest point to it is a corner)."""
+    pa, pb = square_corners(a, yaw_a, side), square_corners(b, yaw_b, side)
+    for yaw in (yaw_a, yaw_b):
+        axes = np.array([[math.cos(yaw), math.sin(yaw)], [-math.sin(yaw), math.cos(yaw)]])
+        ra, rb = pa @ axes.T, pb @ axes.T
+        if np.any((ra.max(axis=0) < rb.min(axis=0)) | (rb.max(axis=0) < ra.min(axis=0))):
+            break
+    else:
+        return 0.0
+    return min(_corners_to_edges(pa, pb), _corners_to_edges(pb, pa))
+
+
+def _corners_to_edges(points: Array, polygon: Array) -> float:
+    """The least distance from any of `points` (n, 2) to an edge of `polygon` (m, 2)."""
+    a = polygon
+    e = np.roll(polygon, -1, axis=0) - a  # edge i runs from a[i] to a[i] + e[i]
+    d = points[:, None, :] - a[None, :, :]  # (n, m, 2)
+    t = np.clip(np.einsum("nmk,mk->nm", d, e) / np.einsum("mk,mk->m", e, e), 0.0, 1.0)
+    r = d - t[..., None] * e[None]
+    return float(np.sqrt(np.min(np.einsum("nmk,nmk->nm", r, r))))
+
+
+def in_scatter_region(corners: Array) -> bool:
+    """Whether a footprint (corners (n, 2)) lies in scene "word"'s scatter region:
+    SCATTER_X[0] <= x <= SCATTER_X[1] and |y| <= SCATTER_Y at every corner."""
+    x, y = corners[:, 0], corners[:, 1]
+    return bool(
+        np.all(x >= SCATTER_X[0]) and np.all(x <= SCATTER_X[1]) and np.all(np.abs(y) <= SCATTER_Y)
+    )
+
+
+def scattered_cubes(letters: str, seed: int, min_gap: float = WORD_MIN_GAP) -> list[Cube]:
+    """Scene "word": cubes at seeded random positions and yaws in the scatter region, as
+    close as `min_gap` to each other.
+
+    Dart throwing: each centre is drawn uniformly in SCATTER_X x [-SCATTER_Y, SCATTER_Y]
+    shrunk by half a cube side, its yaw uniformly in [-pi, pi); the draw is kept if its
+    footprint (the cube's bottom face, a turned square) lies in the region
+    (`in_scatter_region`) and is at least `min_gap` from every footprint already placed
+    (`square_gap`, exact). Up to PLACEMENT_TRIES draws a cube. ValueError beyond
+    WORD_MAX_CUBES cubes or when a seed finds no room."""
+    if not (math.isfinite(min_gap) and min_gap >= 0.0):
+        raise ValueError(f"min_gap must be a distance >= 0 m, got {min_gap:g}")
+    if len(letters) > WORD_MAX_CUBES:
+        raise ValueError(
+            f"scene 'word' has room for at most {WORD_MAX_CUBES} cubes, got {len(letters)}"
+        )
+    rng = np.random.default_rng(seed)
+    h = CUBE_SIZE / 2
+    z = BENCH_TOP + h
+    clear = CUBE_SIZE * math.sqrt(2.0) + min_gap  # centres this far apart never conflict
+    placed: list[tuple[Array, float]] = []
+    cubes = []
+    for key, letter in zip(cube_keys(letters), letters, strict=True):
+        for _ in range(PLACEMENT_TRIES):
+            xy = np.array([rng.uniform(SCATTER_X[0] + h, SCATTER_X[1] - h),
+                           rng.uniform(-SCATTER_Y + h, SCATTER_Y - h)])  # fmt: skip
+            yaw = rng.uniform(-math.pi, math.pi)
+            if in_scatter_region(square_corners(xy, yaw)) and all(
+                math.hypot(*(xy - p)) >= clear or square_gap(p, w, xy, yaw) >= min_gap
+                for p, w in placed
+            ):
+                break
+        else:
+            raise ValueError(
+                f"no room for {len(letters)} cubes in scene 'word' with seed {seed} "
+                f"(placed {len(placed)}); use fewer cubes or another seed"
+            )
+        placed.append((xy, yaw))
+        cubes.append(Cube(key, letter, np.concatenate((xy, [z], yaw_quat(yaw)))))
+    return cubes
+
+
+def slot_centres(n: int) -> Array:
+    """Scene "word": the (x, y) of n slots (n = 1 .. SLOT_ROW_MAX), SLOT_PITCH apart along
+    y on the line x = SLOT_ROW_X, centred on y = 0, in the order -y to +y: left to right
+    in the image from OBSERVATION_FRAME, so a word laid out in this order reads there."""
+    if not 1 <= n <= SLOT_ROW_MAX:
+        raise ValueError(f"the slot row holds 1 to {SLOT_ROW_MAX} letters, not {n}")
+    y = SLOT_PITCH * (np.arange(n) - (n - 1) / 2)
+    return np.column_stack((np.full(n, SLOT_ROW_X), y))
+
+
 def placed_cubes(letters: str, poses: Mapping[str, ArrayLike]) -> list[Cube]:
     """Cubes at stated poses {key: [x y z qw qx qy qz]} (keys as cube_keys gives them)."""
     cubes = []
@@ -291,16 +472,21 @@ def build_scene(
     seed: int | None = 0,
     cubes: str | None = None,
     poses: Mapping[str, ArrayLike] | None = None,
+    min_gap: float | None = None,
 ) -> Scene:
     """Generate and compile a scene (see the module docstring). `cubes` defaults to
-    DEFAULT_CUBES in "default" and to the keys of `poses` in "placed". Errors are
-    ValueError with a one-line message: unknown scene, a letter without a marker, no room."""
+    DEFAULT_CUBES in "default", to WORD_CUBES in "word" and to the keys of `poses` in
+    "placed"; `min_gap` (scene "word", default WORD_MIN_GAP) is the least distance
+    between scattered footprints. Errors are ValueError with a one-line message: unknown
+    scene, a letter without a marker, no room."""
     import mujoco
 
     if name not in SCENES:
         raise ValueError(f"unknown scene {name!r}; choose one of: {', '.join(SCENES)}")
     if poses and name != "placed":
         raise ValueError("cube poses are stated only in scene 'placed'")
+    if min_gap is not None and name != "word":
+        raise ValueError("min_gap is an option of scene 'word' only")
     if name == "placed":
         poses = {k.upper(): v for k, v in (poses or {}).items()}  # FRAME cube_a is cube A
         letters = normalise_letters("".join(k[0] for k in poses) if cubes is None else cubes)
@@ -308,6 +494,10 @@ def build_scene(
     elif name == "default":
         letters = normalise_letters(DEFAULT_CUBES if cubes is None else cubes)
         cube_list = random_cubes(letters, 0 if seed is None else seed)
+    elif name == "word":
+        letters = normalise_letters(WORD_CUBES if cubes is None else cubes)
+        min_gap = WORD_MIN_GAP if min_gap is None else float(min_gap)
+        cube_list = scattered_cubes(letters, 0 if seed is None else seed, min_gap)
     else:
         if cubes:
             raise ValueError("scene 'empty' has no cubes")
@@ -324,7 +514,7 @@ def build_scene(
     model = spec.compile()
     return Scene(
         name=name,
-        seed=seed if name == "default" else None,
+        seed=seed if name in ("default", "word") else None,
         letters=letters,
         cubes=cube_list,
         model=model,
@@ -333,6 +523,7 @@ def build_scene(
         tcp_in_ft=tool["tcp"],
         camera_in_tool=tool["camera_in_tool"],
         start_q=np.array(READY_Q) if name == "default" else None,
+        min_gap=min_gap if name == "word" else None,
     )
 
 
@@ -522,6 +713,7 @@ def _add_world(spec, name: str) -> None:
             ("drop_shelf", DROP_X, DROP_Y, DROP_TOP, (0,)),
         ),
         "placed": (("bench", BENCH_X, BENCH_Y, BENCH_TOP, (-1, 1)),),
+        "word": (("bench", BENCH_X, BENCH_Y, BENCH_TOP, (-1, 1)),),
         "empty": (),
     }[name]
     for table, (x0, x1), half_y, top, legs_x in tables:
