@@ -61,7 +61,7 @@ def test_cube_keys_number_repeats() -> None:
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"name": "moon"}, "unknown scene 'moon'; choose one of: default, placed, empty"),
+        ({"name": "moon"}, "unknown scene 'moon'; choose one of: default, placed, empty, word"),
         ({"cubes": "AB3"}, "no marker for '3'"),
         ({"cubes": "A" * 30}, "no room for 30 cubes"),
         ({"name": "empty", "cubes": "A"}, "scene 'empty' has no cubes"),
