@@ -38,7 +38,8 @@ WORD_MIN_GAP = 5 mm apart, measured exactly (`square_gap`). OBSERVATION_FRAME =
 [0.605 0 0.69 0 0 1 0] is tool-down with the camera 0.419 m above the top markers (46 px
 wide); the far bound of the scatter region keeps its corners out of the image corners
 that the open fingers hide. Tool-down picks there need W1 65..73 deg at the grasp and
-below 95 deg 20 cm above it; the observation itself 110.7 deg (docs/scene.md).
+below 95 deg 20 cm above it; the observation itself 110.7 deg (docs/scene.md). The arm
+starts there (OBSERVATION_Q).
 
 Tool frame (the flange frame: z = approach axis toward the object; x, y as link7): the
 fingers close along y; the camera sits 45 mm to tool +x of the axis ("above" the fingers
@@ -148,6 +149,12 @@ markers, looking straight down: the image's top is toward the robot (the slot ro
 right is +y, a top marker is 46 px wide anywhere in it. The open fingers hide the image's
 bottom corners (the table beyond x 0.70 at |y| >= 0.19), outside the scatter region. The
 arm reaches it from home with W1 at 110.7 deg (IK)."""
+OBSERVATION_Q = (0.0, 0.309716, 0.0, 0.900495, 0.0, 1.931382, 0.0)
+"""Scene "word" starts the arm here, at OBSERVATION_FRAME (the kinematic IK's solution from
+home, in the arm's vertical plane): a word program can look, and name a missing letter,
+before anything moves."""
+START_Q = {"default": READY_Q, "word": OBSERVATION_Q}
+"""Start postures of the scenes that do not start at the model's home."""
 TABLE_THICKNESS = 0.03
 LEG_INSET = 0.03
 FRICTION_SURFACE = 0.6  # wood on wood, tables and cubes
@@ -522,7 +529,7 @@ def build_scene(
         tool_com=tool["com"],
         tcp_in_ft=tool["tcp"],
         camera_in_tool=tool["camera_in_tool"],
-        start_q=np.array(READY_Q) if name == "default" else None,
+        start_q=np.array(START_Q[name]) if name in START_Q else None,
         min_gap=min_gap if name == "word" else None,
     )
 

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from matrol import cli
-from matrol.motion.pose import frame_to_pose, matrix_to_pose, pose_to_matrix
+from matrol.motion.pose import frame_to_pose, matrix_to_pose, pose_error, pose_to_matrix
 from matrol.robots import create_backend, markers
 from matrol.robots import scene as sc
 from matrol.robots.model import RobotModel
@@ -165,7 +165,6 @@ def test_the_word_scene_names_repeated_letters_and_reports_its_layout() -> None:
     assert [c.key for c in scene.cubes] == ["R", "O", "B", "O_2", "T"]
     for key in ("cube_O", "cube_O_2", "bench"):
         assert scene.model.body(key).id > 0
-    assert scene.start_q is None  # the model's home, as in "placed"
     p = scene.parameters()
     assert p["name"] == "word" and p["seed"] == 2 and p["cubes"] == "ROBOT"
     assert p["table_height"] == sc.BENCH_TOP and p["drop_height"] is None
@@ -221,7 +220,7 @@ def test_the_cli_builds_the_word_scene(tmp_path, capsys) -> None:
 def test_cubes_rest_where_they_were_put(model: RobotModel) -> None:
     backend = create_backend("mujoco", scene="word", seed=1)
     try:
-        np.testing.assert_allclose(backend.q, model.q_home)
+        np.testing.assert_allclose(backend.q, sc.OBSERVATION_Q)
         start = {k: v.copy() for k, v in backend.object_poses().items()}
         for _ in range(300):
             backend.step(np.zeros(model.nq))
@@ -370,3 +369,12 @@ def test_the_observation_frame_sees_the_extremes(model: RobotModel) -> None:
     }
     scene = sc.build_scene("placed", poses=poses)
     assert len(_detect_from_observation(scene, model, 1.0, 0)) == len(places)
+
+
+def test_the_arm_starts_at_the_observation_frame():
+    """A word program can look (and name a missing letter) before anything moves."""
+    tcp = RobotModel.load().tcp_pose(np.array(sc.OBSERVATION_Q))
+    dp, angle = pose_error(tcp, frame_to_pose(sc.OBSERVATION_FRAME))
+    assert dp < 1e-5 and angle < 1e-4
+    built = sc.build_scene("word", seed=0, cubes="ABC")
+    np.testing.assert_array_equal(built.start_q, sc.OBSERVATION_Q)
