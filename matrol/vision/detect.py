@@ -72,6 +72,19 @@ image cannot decide there, the prior must."""
 MIN_MARKER_DISTANCE_RATE = 0.05
 
 
+def _cell_points() -> NDArray[np.float32]:
+    """Points (1, 8 * 8 * 9, 2) in cell coordinates (x, y in [0, 8], the marker's 6 x 6
+    cells from 1 to 7): per cell of an 8 x 8 grid, row by row, a 3 x 3 pattern at its
+    centre +- 0.2 cell."""
+    off = np.array([-0.2, 0.0, 0.2])
+    gy, gx, oy, ox = np.meshgrid(np.arange(8) + 0.5, np.arange(8) + 0.5, off, off, indexing="ij")
+    pts = np.stack((gx.ravel() + ox.ravel(), gy.ravel() + oy.ravel()), axis=1)
+    return np.ascontiguousarray(pts[None], dtype=np.float32)
+
+
+_CELL_POINTS = _cell_points()
+
+
 @dataclass(frozen=True)
 class CameraIntrinsics:
     """Pinhole intrinsics of a width x height image (no distortion)."""
@@ -142,10 +155,12 @@ def refine_edges(
     samples: int = 16,
     span: float = 0.15,
     step: float = 0.25,
+    reach: float = 0.45,
 ) -> Array | None:
     """Corners (4, 2) re-measured from the border's outer edges (module docstring); None
     when an edge has too few usable profiles (occluded, off the image, no contrast).
-    `cells` is the marker's side in cells, border included (6 for a 4x4 marker)."""
+    `cells` is the marker's side in cells, border included (6 for a 4x4 marker); each
+    profile reaches `reach` cells (at least 1.5 px) to either side of the edge."""
     import cv2
 
     c = np.asarray(corners, dtype=float)
@@ -156,7 +171,7 @@ def refine_edges(
     d /= length[:, None]
     n = np.column_stack((d[:, 1], -d[:, 0]))  # the normal pointing out of the marker
     n[np.sum(n * (c - c.mean(axis=0)), axis=1) < 0.0] *= -1.0
-    half = max(1.5, 0.45 * float(length.min()) / cells)  # about half a cell
+    half = max(1.5, reach * float(length.min()) / cells)
     s = np.arange(-half, half + 1e-9, step)
     t = np.linspace(span, 1.0 - span, samples)
     base = c[:, None, :] + (t[None, :, None] * length[:, None, None]) * d[:, None, :]
@@ -214,6 +229,18 @@ Prior = Callable[[Array], float] | Array | None
 more plausible), or nothing (then the smaller reprojection error wins)."""
 
 
+def table_face_cost(up: Array) -> Callable[[Array], float]:
+    """The prior for a face seen for the first time: how far the normal of a marker
+    rotation (camera frame) is from horizontal or vertical, `up` being world up in the
+    camera frame. A face of a cube on a table has one of those normals."""
+
+    def cost(R: Array) -> float:
+        c = min(1.0, abs(float(R[:, 2] @ up)))
+        return min(math.asin(c), math.acos(c))
+
+    return cost
+
+
 def _prior_cost(prior: Prior) -> Callable[[Array], float] | None:
     if prior is None or callable(prior):
         return prior
@@ -263,7 +290,9 @@ class MarkerDetector:
         # keeps one: on a cube the side face and the foreshortened top face next to it
         # fall in one group and the wrong one survives. 0.05 (OpenCV 4's value) keeps both.
         params.minMarkerDistanceRate = MIN_MARKER_DISTANCE_RATE
-        self._detector = aruco.ArucoDetector(aruco.getPredefinedDictionary(dict_id), params)
+        self._dictionary = aruco.getPredefinedDictionary(dict_id)
+        self._detector = aruco.ArucoDetector(self._dictionary, params)
+        self._cells: dict[int, NDArray[np.bool_]] = {}
         self.intrinsics = intrinsics
         self.marker_length = float(marker_length)
         self.max_reproj_px = float(max_reproj_px)
@@ -293,6 +322,36 @@ class MarkerDetector:
             if i not in out or _area(c) > _area(out[i]):
                 out[i] = c
         return out
+
+    def cell_margin(self, gray: NDArray[np.uint8], corners: Array, marker_id: int) -> float:
+        """How clearly the image shows marker `marker_id` in the cells that `corners` (4, 2)
+        imply: the marker's 6 x 6 cells (border included) and the ring of quiet-zone cells
+        around them, each read at 9 points over its middle 40 % through the homography
+        of the corners. With b and w the means of the cells that should be black and
+        white, a cell's margin is (v - (b + w)/2) / ((w - b)/2), sign flipped for a black
+        cell: 1 is a clean cell, below 0 the wrong colour. Returns the worst cell's.
+
+        A quad with one corner on a wrong image corner (the foreshortened top face's
+        margin against the table) can still decode, with the ArUco's error correction,
+        and still fit a square's pose (a wrongly tilted one, 6 cm off in depth); its
+        cells near that corner then read below 0. Correct detections read above 0.5."""
+        cv2 = self._cv2
+        want = self._cells.get(marker_id)
+        if want is None:
+            want = np.ones((8, 8), bool)
+            want[1:7, 1:7] = self._dictionary.generateImageMarker(marker_id, 6) > 127
+            self._cells[marker_id] = want
+        src = np.array([[1.0, 1.0], [7.0, 1.0], [7.0, 7.0], [1.0, 7.0]], np.float32)
+        H = cv2.getPerspectiveTransform(src, np.asarray(corners, np.float32))
+        pts = cv2.perspectiveTransform(_CELL_POINTS, H)[0]
+        v = cv2.remap(gray, np.ascontiguousarray(pts[:, :1]), np.ascontiguousarray(pts[:, 1:]),
+                      cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
+        v = v.astype(float).reshape(8, 8, -1).mean(axis=2)
+        black, white = float(v[~want].mean()), float(v[want].mean())
+        if white - black <= 0.0:
+            return -1.0
+        margin = (v - 0.5 * (black + white)) / (0.5 * (white - black))
+        return float(np.min(np.where(want, margin, -margin)))
 
     def _rms(self, R: Array, t: Array, corners: Array) -> float:
         p = self._obj @ R.T + t
@@ -333,32 +392,50 @@ class MarkerDetector:
                 out.append((R, t, err))
         return out
 
+    def _candidates(
+        self, corners: Array, prior: Prior
+    ) -> tuple[list[tuple[Array, Array, float]], str]:
+        """The valid (R, t, rms_px) poses of the first method that gives any, and its name."""
+        cands = self._solve(corners, self._ippe_square)
+        if cands:
+            return cands, "ippe_square"
+        cands = self._solve(corners, self._ippe)
+        if cands:
+            return cands, "ippe"
+        guess = None
+        if prior is not None and not callable(prior):
+            # Start from the prior's rotation at the distance the marker's size implies.
+            rvec, _ = self._cv2.Rodrigues(np.asarray(prior, dtype=float))
+            centre = corners.mean(axis=0)
+            side_px = float(np.mean(np.linalg.norm(corners - np.roll(corners, 1, 0), axis=1)))
+            z = self.intrinsics.fx * self.marker_length / max(side_px, 1.0)
+            intr = self.intrinsics
+            ray = np.array([(centre[0] - intr.cx) / intr.fx, (centre[1] - intr.cy) / intr.fy, 1.0])
+            guess = (rvec.reshape(3, 1), (z * ray).reshape(3, 1))
+        return self._solve(corners, self._iterative, guess), "iterative"
+
     def pose(self, marker_id: int, corners: Array, prior: Prior = None) -> MarkerPose | None:
         """The guarded pose of one detected marker (None when no method fits the corners);
         `prior` (a predicted rotation, or a cost of one) resolves the ambiguity."""
-        method = "ippe_square"
-        cands = self._solve(corners, self._ippe_square)
-        if not cands:
-            method = "ippe"
-            cands = self._solve(corners, self._ippe)
-        if not cands:
-            method = "iterative"
-            guess = None
-            if prior is not None and not callable(prior):
-                # Start from the prior's rotation at the distance the marker's size implies.
-                rvec, _ = self._cv2.Rodrigues(np.asarray(prior, dtype=float))
-                centre = corners.mean(axis=0)
-                side_px = float(np.mean(np.linalg.norm(corners - np.roll(corners, 1, 0), axis=1)))
-                z = self.intrinsics.fx * self.marker_length / max(side_px, 1.0)
-                intr = self.intrinsics
-                ray = np.array(
-                    [(centre[0] - intr.cx) / intr.fx, (centre[1] - intr.cy) / intr.fy, 1.0]
-                )
-                guess = (rvec.reshape(3, 1), (z * ray).reshape(3, 1))
-            cands = self._solve(corners, self._iterative, guess)
+        cands, method = self._candidates(corners, prior)
         if not cands:
             return None
         i, ambiguous = choose_solution(cands, prior)
         R, t, err = cands[i]
         alt = min((c[2] for j, c in enumerate(cands) if j != i), default=math.inf)
         return MarkerPose(marker_id, R, t, err, alt, ambiguous, method, corners)
+
+    def solutions(self, marker_id: int, corners: Array, prior: Prior = None) -> list[MarkerPose]:
+        """The poses the image allows, the one `pose` gives first: the second solution of
+        the planar ambiguity only when its error could not reject it ([] when none fits)."""
+        cands, method = self._candidates(corners, prior)
+        if not cands:
+            return []
+        i, ambiguous = choose_solution(cands, prior)
+        order = [i] + [j for j in range(len(cands)) if j != i] if ambiguous else [i]
+        out = []
+        for j in order:
+            R, t, err = cands[j]
+            alt = min((c[2] for k, c in enumerate(cands) if k != j), default=math.inf)
+            out.append(MarkerPose(marker_id, R, t, err, alt, ambiguous, method, corners))
+        return out
