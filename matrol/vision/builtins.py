@@ -1,8 +1,17 @@
-r"""The vision builtins a MatRoL program and its `!` escapes call: atks, vsm_Rot, vsm_config.
+r"""The vision builtins a MatRoL program and its `!` escapes call: atks, atk_scan, vsm_Rot,
+vsm_config.
 
     ! atks('A')                               % track the cube with letter A
     ! [xc,ex,ey] = vsm_Rot(atk_pos,atk_rot)   % one servo step (Eq. 6)
     ! vsm_config(Kg=0.4, timeout=3)           % change the servo's parameters
+    ! cubes = atk_scan()                      % every cube in view, with its base pose
+
+atk_scan() renders the wrist camera once, now, and returns the cubes it sees as a list of
+SeenCube (matrol.vision.scan), sorted by letter then x then y, one entry per cube (its
+faces merged, repeated letters as separate entries), each with `letter`, `pos` (centre,
+base frame, m), `yaw` (rad, in (-pi/4, pi/4]), `upright`, `tilt`, `faces` and `frame`
+(the cube as a MatRoL frame: pos and the yaw-only orientation). It sets atk_seen_letters
+to their letters, sorted, one per cube ('ABOO'). It does not change what atks tracks.
 
 Namespace variables, updated at every delivered camera frame while a pattern is tracked:
 
@@ -10,6 +19,8 @@ Namespace variables, updated at every delivered camera frame while a pattern is 
     atk_rot    marker rotation, camera <- marker (3, 3)           } last time it was seen
     atk_seen   whether the pattern was seen in the latest frame
     atk_time   capture time of the last frame that saw it, s (nan before)
+
+and, by atk_scan, atk_seen_letters (the letters of the cubes it found, sorted).
 
 vsm_Rot(atk_pos, atk_rot) returns [xc, ex, ey]: xc the new reference it gave the
 controller, as a MatRoL frame [x y z qw qx qy qz] (matrol.motion.pose.pose_to_frame), ex
@@ -56,7 +67,7 @@ DEFAULT_INCLINE = math.radians(15.0)
 [0 0 -0.1]): level, that would drag the cube along the table; at 15 deg it lifts it 26 mm,
 which keeps it clear of the table's near edge on the way to FRAME 2. The cube then hangs
 tilted by the incline at FRAME 2, and lands 9 mm beyond it (docs/vision.md)."""
-VISION_NAMES = ("atks", "vsm_Rot", "vsm_config")
+VISION_NAMES = ("atks", "atk_scan", "vsm_Rot", "vsm_config")
 
 
 class VisionError(RuntimeError):
@@ -263,6 +274,7 @@ def install(ns: dict, session) -> None:
         return cfg.as_dict()
 
     ns["atks"] = atks
+    ns["atk_scan"] = session.scan
     ns["vsm_Rot"] = servo
     ns["vsm_config"] = vsm_config
     ns.setdefault("atk_seen", False)

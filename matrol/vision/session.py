@@ -133,6 +133,19 @@ class VisionSession:
             )  # fmt: skip
         return self.tracker
 
+    def scan(self) -> list:
+        """atk_scan: the cubes in one frame taken now (matrol.vision.scan), sorted by
+        letter; sets the namespace's atk_seen_letters to their letters, sorted."""
+        from matrol.robots import markers
+        from matrol.vision.scan import scan_cubes
+
+        tracker = self.ensure_tracker()
+        gray, T_r = tracker.snapshot()
+        cubes = scan_cubes(gray, tracker.detector, T_r @ self.camera.mount,
+                           self.config.cube_size, markers.letter_of)  # fmt: skip
+        self.ns["atk_seen_letters"] = "".join(c.letter for c in cubes)
+        return cubes
+
     # --- per tick -----------------------------------------------------------------------
 
     def tick(self) -> None:

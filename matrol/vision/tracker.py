@@ -277,16 +277,27 @@ class Tracker:
         T_r = pose_to_matrix(self._tcp_pose())
         image = self.camera.capture()
         t0 = time.perf_counter()
-        gray = image
-        if image.ndim == 3:
-            self._cv2.cvtColor(image, self._cv2.COLOR_RGB2GRAY, dst=self._gray)
-            gray = self._gray
-        gray = self.noise.apply(gray)
-        m = self._measure(gray, k, now, T_r)
+        m = self._measure(self._noisy_gray(image), k, now, T_r)
         m.detect_s = time.perf_counter() - t0
         self.stats.frames += 1
         self.stats.detect_s.append(m.detect_s)
         return m
+
+    def _noisy_gray(self, image: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        """The grey image with the camera noise applied (buffers reused by the next call)."""
+        gray = image
+        if image.ndim == 3:
+            self._cv2.cvtColor(image, self._cv2.COLOR_RGB2GRAY, dst=self._gray)
+            gray = self._gray
+        return self.noise.apply(gray)
+
+    def snapshot(self) -> tuple[NDArray[np.uint8], Array]:
+        """One frame now, outside the clock (atk_scan): the noisy grey image and the TCP
+        pose T_r (4x4) it was taken at. The tracked pattern's state is not touched."""
+        from matrol.motion.pose import pose_to_matrix
+
+        T_r = pose_to_matrix(self._tcp_pose())
+        return self._noisy_gray(self.camera.capture()), T_r
 
     def _measure(self, gray: NDArray[np.uint8], k: int, now: float, T_r: Array) -> Measurement:
         T_cam = T_r @ self.camera.mount
