@@ -2,9 +2,16 @@ r"""The vision builtins a MatRoL program and its `!` escapes call: atks, atk_sca
 vsm_config.
 
     ! atks('A')                               % track the cube with letter A
+    ! atks('O', near=[0.6, 0.1, 0.33])        % the O cube nearest that point
     ! [xc,ex,ey] = vsm_Rot(atk_pos,atk_rot)   % one servo step (Eq. 6)
     ! vsm_config(Kg=0.4, timeout=3)           % change the servo's parameters
+    ! vsm_config(face='top')                  % servo onto the top face, grasp from above
     ! cubes = atk_scan()                      % every cube in view, with its base pose
+
+atks(pattern, near=None) selects the tracked pattern, a letter (atks() or atks('') stops
+the camera). `near`, a point [x y z], a frame [x y z qw qx qy qz], a 4x4 or an atk_scan
+entry, in base coordinates: of the cubes with that letter, follow the one nearest it, and
+keep to that one (matrol.vision.tracker, "Which cube").
 
 atk_scan() renders the wrist camera once, now, and returns the cubes it sees as a list of
 SeenCube (matrol.vision.scan), sorted by letter then x then y, one entry per cube (its
@@ -37,12 +44,19 @@ Servo parameters (vsm_config; docs/vision.md):
 
     Kg        K_g, the fraction of the correction applied per camera frame      0.5
     standoff  distance from the grasp pose back along tool z, m                 0.15
+    face      'side' (the listing's) or 'top': the face the tracker follows and the
+              default grasp comes through                                      'side'
     grip      the grasp pose of the TCP in the tracked face's marker frame (4x4, or a
-              frame); default: at the cube centre, tool z into the face, tool x up
-              the face (+marker y, the camera's side): the fingers close horizontally
-              on the side faces
-    incline   tilt of the approach, rad: the grasp pose turned about the marker's x
-              axis so that tool z points down into the cube by this angle   15 deg
+              frame); default: at the cube centre, tool z into the face; on a side
+              face tool x up the face (+marker y, the camera's side), so the fingers
+              close horizontally; on the top, tool x along marker x in the quarter
+              turn the tracker gives it (nearest the tool's x when tracking starts),
+              so the fingers close on the side faces nearest the tool's y
+    incline   tilt of the approach, rad, the grasp pose turned through the cube centre
+              by this angle: on a side face about the marker's x axis, so that tool z
+              points down into the cube; on the top about the grasp's tool y (the
+              fingers' axis), tool z leaning toward -tool x. None: the face's default,
+              15 deg on a side face, 0 on the top
     T_d       the desired marker pose in the camera frame (4x4); by default it
               follows from grip, standoff and the nominal camera mount:
               T_d = (G T_m)^-1 with G = grip Trans(0, 0, -standoff)
@@ -56,6 +70,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+
+from matrol.vision.tracker import FACES
 
 Array = NDArray[np.float64]
 
@@ -74,11 +90,16 @@ class VisionError(RuntimeError):
     """A vision failure the program sees as a runtime error (pattern lost, no camera)."""
 
 
-def _default_grip(cube_size: float) -> Array:
-    """TCP at the cube centre, tool z = -marker z (into the face), tool x = +marker y (up
-    the face, where the camera sits), tool y = +marker x: the fingers close horizontally."""
+def _default_grip(cube_size: float, face: str = "side") -> Array:
+    """TCP at the cube centre, tool z = -marker z (into the face). A side face: tool x =
+    +marker y (up the face, where the camera sits), tool y = +marker x, so the fingers
+    close horizontally. The top face: tool x = +marker x, tool y = -marker y (the
+    tracker turns the marker frame so that its x is the quarter turn nearest tool x)."""
     G = np.eye(4)
-    G[:3, :3] = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+    if face == "top":
+        G[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    else:
+        G[:3, :3] = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
     G[:3, 3] = [0.0, 0.0, -cube_size / 2]
     return G
 
@@ -90,24 +111,40 @@ class ServoConfig:
     Kg: float = DEFAULT_GAIN
     standoff: float = DEFAULT_STANDOFF
     timeout: float = DEFAULT_TIMEOUT
-    incline: float = DEFAULT_INCLINE
+    incline: float | None = None
+    """As set; None: DEFAULT_INCLINE for a side face, 0 for the top (`incline_in_effect`)."""
+    face: str = "side"
     cube_size: float = 0.05
     marker_length: float = 0.0375
     grip: Array | None = None
     T_d: Array | None = None
 
+    @property
+    def incline_in_effect(self) -> float:
+        if self.incline is not None:
+            return self.incline
+        return 0.0 if self.face == "top" else DEFAULT_INCLINE
+
     def grasp_in_marker(self) -> Array:
         """The grasp TCP pose in the marker frame (incline applied)."""
-        G = _default_grip(self.cube_size) if self.grip is None else np.array(self.grip, float)
-        if self.incline:
-            # Turn about the marker's x axis through the cube centre: tool z then points
-            # down into the cube by `incline` (marker y is up on a side face).
-            c, s = math.cos(-self.incline), math.sin(-self.incline)
-            Rx = np.eye(4)
-            Rx[1:3, 1:3] = [[c, -s], [s, c]]
+        if self.grip is None:
+            G = _default_grip(self.cube_size, self.face)
+        else:
+            G = np.array(self.grip, float)
+        incline = self.incline_in_effect
+        if incline:
+            # A side face: turn about the marker's x axis through the cube centre, so tool
+            # z points down into the cube by `incline` (marker y is up on a side face).
+            # The top face: about the grasp's tool y (the fingers' closing axis) through
+            # the centre, tool z leaning toward -tool x, as on a side face.
+            from matrol.vision.servo import rotation_exp
+
+            axis = G[:3, 1] if self.face == "top" else np.array([1.0, 0.0, 0.0])
+            turn = np.eye(4)
+            turn[:3, :3] = rotation_exp(-incline * axis)
             centre = np.eye(4)
             centre[2, 3] = -self.cube_size / 2
-            G = centre @ Rx @ np.linalg.inv(centre) @ G
+            G = centre @ turn @ np.linalg.inv(centre) @ G
         return G
 
     def grip_in_marker(self, mount: Array | None = None) -> Array:
@@ -126,7 +163,8 @@ class ServoConfig:
             "Kg": self.Kg,
             "standoff": self.standoff,
             "timeout": self.timeout,
-            "incline": self.incline,
+            "incline": self.incline_in_effect,
+            "face": self.face,
             "grip": None if self.grip is None else np.asarray(self.grip).tolist(),
             "T_d": None if self.T_d is None else np.asarray(self.T_d).tolist(),
         }
@@ -226,6 +264,32 @@ def _measured(pos, rot, fallback: Array) -> Array:
     return T
 
 
+def _near_point(near) -> Array | None:
+    """atks' `near` as a base-frame point: a 3-vector, a frame [x y z qw qx qy qz] or a
+    4x4 (their position), or an atk_scan entry (its centre)."""
+    from matrol.vision.scan import SeenCube
+
+    if near is None:
+        return None
+    if isinstance(near, SeenCube):
+        return near.pos
+    try:
+        v = np.asarray(near, dtype=float)
+    except (TypeError, ValueError):
+        v = np.empty(0)
+    if v.shape == (4, 4):
+        v = v[:3, 3]
+    elif v.size in (3, 7):
+        v = v.ravel()[:3]
+    else:
+        v = np.empty(0)
+    if v.size != 3 or not np.all(np.isfinite(v)):
+        raise VisionError(
+            f"atks: near is a point [x y z] or a frame in base coordinates, got {near!r}"
+        )
+    return v
+
+
 def install(ns: dict, session) -> None:
     """Bind the vision builtins of `session` into a program namespace."""
     from matrol.robots import markers
@@ -233,8 +297,10 @@ def install(ns: dict, session) -> None:
     servo = _Servo(session)
     session.servo = servo
 
-    def atks(pattern=None) -> None:
-        """Select the tracked pattern (a cube letter); atks() or atks('') stops tracking."""
+    def atks(pattern=None, near=None) -> None:
+        """Select the tracked pattern (a cube letter), with `near` (a point or a frame in
+        base coordinates, or an atk_scan entry) the cube of that letter nearest it;
+        atks() or atks('') stops tracking."""
         if pattern is None or (isinstance(pattern, str) and pattern == ""):
             if session.tracker is not None:
                 session.tracker.select(None, session.arm.time)
@@ -243,8 +309,9 @@ def install(ns: dict, session) -> None:
         if not isinstance(pattern, str):
             raise VisionError(f"atks: a pattern is a letter such as 'A', got {pattern!r}")
         markers.marker_id(pattern)  # ValueError naming it when there is no such marker
+        point = _near_point(near)
         tracker = session.ensure_tracker()
-        tracker.select(pattern.upper(), session.arm.time)
+        tracker.select(pattern.upper(), session.arm.time, point)
         session.close_episode()
         ns["atk_seen"] = False
 
@@ -257,6 +324,14 @@ def install(ns: dict, session) -> None:
                 if not 0.0 < value <= 1.0:
                     raise ValueError(f"vsm_config: Kg must be in (0, 1], got {value}")
                 cfg.Kg = value
+            elif key == "incline" and value is None:
+                cfg.incline = None  # back to the face's default
+            elif key == "face":
+                if value not in FACES:
+                    raise ValueError(f"vsm_config: face is 'side' or 'top', got {value!r}")
+                cfg.face = value
+                if session.tracker is not None:
+                    session.tracker.set_face(value)
             elif key in ("standoff", "timeout", "incline"):
                 value = float(value)
                 if key == "timeout" and not value > 0.0:
@@ -267,7 +342,7 @@ def install(ns: dict, session) -> None:
             else:
                 raise ValueError(
                     f"vsm_config: no parameter {key!r}; the parameters are Kg, standoff, "
-                    "timeout, incline, grip, T_d"
+                    "timeout, incline, face, grip, T_d"
                 )
         if changes and session.episode is not None:
             servo.start()  # new parameters take effect from the current pose

@@ -90,7 +90,7 @@ class VisionSession:
         rate: float = 30.0,
         noise: float = 1.0,
         seed: int | None = 0,
-        truth: Callable[[str], Array | None] | None = None,
+        truth: Callable[[str], list[Array]] | None = None,
         latency_frames: int = 1,
     ) -> None:
         from matrol.vision.builtins import ServoConfig, install
@@ -130,6 +130,7 @@ class VisionSession:
             self.tracker = Tracker(
                 cam, detector, markers.marker_id, self.arm.here, rate=self.rate,
                 latency_frames=self.latency_frames, noise=self.noise, seed=self.seed,
+                face=self.config.face, cube_size=self.config.cube_size,
             )  # fmt: skip
         return self.tracker
 
@@ -184,14 +185,17 @@ class VisionSession:
         ep.ori_err.append(o)
 
     def _desired_on_truth(self, pattern: str) -> Array | None:
-        """The desired TCP on the true cube: the true face nearest the tracked one."""
+        """The desired TCP on the true cube: of the pattern's cubes the one nearest the
+        tracked cube, its face nearest the tracked one, in the tracked quarter turn."""
         from matrol.robots import markers
-        from matrol.vision.tracker import _upright
+        from matrol.vision.detect import rotation_angle
+        from matrol.vision.tracker import _QUARTER, _upright
 
-        cube = self.truth(pattern)
+        cubes = self.truth(pattern)
         face = self.tracker._face if self.tracker is not None else None
-        if cube is None or face is None:
+        if not cubes or face is None:
             return None
+        cube = min(cubes, key=lambda C: float(np.linalg.norm(C[:3, 3] - face.centre)))
         side = self.config.cube_size
         n_est = face.T_world[:3, 2]
         best = max(
@@ -199,7 +203,12 @@ class VisionSession:
             key=lambda M: float(M[:3, 2] @ n_est),
         )
         M = best.copy()
-        M[:3, :3] = _upright(best[:3, :3], np.array([0.0, 0.0, 1.0]))
+        if self.config.face == "top":
+            R_est = face.T_world[:3, :3]
+            M[:3, :3] = min((best[:3, :3] @ Q for Q in _QUARTER),
+                            key=lambda R: rotation_angle(R, R_est))  # fmt: skip
+        else:
+            M[:3, :3] = _upright(best[:3, :3], np.array([0.0, 0.0, 1.0]))
         return M @ self.config.grip_in_marker(self.camera.mount)
 
     # --- episodes -----------------------------------------------------------------------
@@ -253,14 +262,14 @@ class BackendCamera:
         return self._backend.render_wrist_camera(out=self._buf)
 
 
-def _backend_truth(backend) -> Callable[[str], Array | None] | None:
+def _backend_truth(backend) -> Callable[[str], list[Array]] | None:
     poses = getattr(backend, "object_poses", None)
     if poses is None:
         return None
 
-    def truth(pattern: str) -> Array | None:
-        pose = poses().get(pattern.upper())
-        return None if pose is None else pose_to_matrix(pose)
+    def truth(pattern: str) -> list[Array]:
+        letter = pattern.upper()  # keys are the letter, then O_2, O_3, ... for repeats
+        return [pose_to_matrix(p) for k, p in poses().items() if k.split("_")[0] == letter]
 
     return truth
 

@@ -20,14 +20,27 @@ frame, and a fraction of the cost of drawing 300k normals.
 
 Which marker. All six faces of a letter cube carry the same marker (matrol.robots.markers),
 so a frame may show two or three of them. Each detection is turned into a marker pose
-(matrol.vision.detect, with the ambiguity prior below) and given the in-plane quarter turn
-that points its y axis most nearly up in the world (for an upright cube that is already
-so on the side faces). The tracked face is the one whose grasp direction (tool z along
--normal) is nearest the tool's current z among the side faces (normal within 45 deg of
-horizontal; the top and bottom faces are never targets, so a frame that shows only the
-top counts as not seeing the pattern): the nearest of the cube's four yaw quarter turns. Once a
-face is tracked it is kept while it is seen, unless another is nearer by HYSTERESIS_RAD,
-so a cube seen at 45 deg does not make the servo dither between two faces.
+(matrol.vision.detect, with the ambiguity prior below). With `face` "side" (the listing's
+grasp, the default) the targets are the side faces (normal within 45 deg of horizontal;
+a frame that shows only the top counts as not seeing the pattern), each given the
+in-plane quarter turn that points its y axis most nearly up in the world; the tracked
+face is the one whose grasp direction (tool z along -normal) is nearest the tool's
+current z: the nearest of the cube's four yaw quarter turns. Once a face is tracked it is
+kept while it is seen, unless another is nearer by HYSTERESIS_RAD, so a cube seen at
+45 deg does not make the servo dither between two faces. With `face` "top" the target
+is the face whose normal is within 45 deg of up, given the in-plane quarter turn whose x
+axis is nearest the tool's x (the top grasp then turns the tool by at most 45 deg about
+the vertical), again kept unless another quarter turn is nearer by HYSTERESIS_RAD.
+
+Which cube. Several cubes can carry the pattern (two O's in ROBOT). Each detection implies
+a cube centre, cube_size / 2 in from its marker along the normal (in the base frame,
+through the nominal mount); detections whose centres are within half an edge are one
+cube's faces. With `near` (a base-frame point given to `select`) the first sighting takes
+the cube nearest it; the top face without `near` takes the cube nearest the TCP (the one
+below the tool). From then on only detections within half an edge of the tracked cube's
+last centre count (a frame that shows only the other cubes of the letter does not see
+the pattern), so the servo keeps to that cube. Side faces without `near` are chosen by
+their grasp direction alone, over all cubes of the letter, as the listing has them.
 
 Ambiguity prior. A face seen before is predicted through the camera's own motion: its
 world pose from the previous frame (through the nominal mount), re-expressed in the new
@@ -55,6 +68,7 @@ from matrol.vision.detect import (
     refine_edges,
     rotation_angle,
     square_object_points,
+    table_face_cost,
 )
 from matrol.vision.servo import inverse as _inverse
 
@@ -63,9 +77,14 @@ Array = NDArray[np.float64]
 DEFAULT_RATE_HZ = 30.0
 DEFAULT_LATENCY_FRAMES = 1
 HYSTERESIS_RAD = math.radians(10.0)
+FACES = ("side", "top")
+"""What the tracker follows: a side face of the cube (the listing's grasp) or its top."""
 SIDE_FACE_MAX_TILT = math.radians(45.0)
 SAME_FACE_M = 0.02
 """A detection is the tracked face again if its centre is within this of the prediction."""
+SAME_CUBE_EDGES = 0.5
+"""Detections whose implied cube centres are within this many cube edges are one cube
+(cubes 5 mm apart have centres 1.1 edges apart)."""
 WINDOW_GROWTH = 1.0
 WINDOW_MIN_PX = 24.0
 _UP = np.array([0.0, 0.0, 1.0])
@@ -159,6 +178,8 @@ class Measurement:
 class _Face:
     T_world: Array
     """The tracked face's marker pose in the base frame (through the nominal mount)."""
+    centre: Array
+    """The centre of its cube in the base frame (cube_size / 2 in from the marker)."""
 
 
 @dataclass
@@ -182,6 +203,8 @@ class Tracker:
         noise: float = 1.0,
         seed: int | None = 0,
         skip_while_moving: bool = True,
+        face: str = "side",
+        cube_size: float = 0.05,
     ) -> None:
         import cv2
 
@@ -191,6 +214,9 @@ class Tracker:
         if latency_frames < 0:
             raise ValueError("the camera latency is a number of frames >= 0")
         self.camera = camera
+        R_m = np.asarray(camera.mount)[:3, :3]
+        self._tool_x = R_m.T @ np.array([1.0, 0.0, 0.0])  # the tool's axes, camera frame
+        self._tool_z = R_m.T @ _Z
         self.detector = detector
         self._pattern_id = pattern_id
         self._tcp_pose = tcp_pose
@@ -203,6 +229,11 @@ class Tracker:
         self._gray = np.empty((intr.height, intr.width), np.uint8)
         self.pattern: str | None = None
         self.marker: int | None = None
+        self.face = _check_face(face)
+        """Which face is the target: "side" or "top" (module docstring)."""
+        self.cube_size = float(cube_size)
+        self.near: Array | None = None
+        """The base-frame point whose nearest cube of the pattern is followed (or None)."""
         self._next_frame = 0  # k of the next capture
         self._pending: list[Measurement] = []
         self.latest: Measurement | None = None
@@ -217,17 +248,24 @@ class Tracker:
 
     # --- selection -------------------------------------------------------------------
 
-    def select(self, pattern: str | None, now: float) -> None:
-        """Track `pattern` (a letter) from the next frame on; None stops the camera."""
+    def select(self, pattern: str | None, now: float, near: Array | None = None) -> None:
+        """Track `pattern` (a letter) from the next frame on; None stops the camera.
+        `near` (base frame, m): follow the cube of that letter nearest this point."""
         marker = None if pattern is None else self._pattern_id(pattern)
         self.pattern = pattern
         self.marker = marker
+        self.near = None if near is None else np.array(near, dtype=float).reshape(3)
         self._pending.clear()
         self.latest = self.last_seen = None
         self.delivered = 0
         self._face = None
         # The camera free-runs on the clock: the next frame is the next multiple of 1/f.
         self._next_frame = math.ceil(now * self.rate - 1e-9)
+
+    def set_face(self, face: str) -> None:
+        """Target the side faces or the top face from the next frame on (a new lock)."""
+        self.face = _check_face(face)
+        self._face = None
 
     @property
     def active(self) -> bool:
@@ -303,7 +341,6 @@ class Tracker:
         T_cam = T_r @ self.camera.mount
         R_cam = T_cam[:3, :3]
         up = R_cam.T @ _UP  # world up in the camera frame
-        tool_z = self.camera.mount[:3, :3].T @ _Z  # the tool's z in the camera frame
         predicted = None
         if self._face is not None:
             predicted = _inverse(T_cam) @ self._face.T_world
@@ -318,22 +355,25 @@ class Tracker:
                 return _quarter_turn_distance(R, R_pred)
 
         else:
-
-            def cost(R: Array) -> float:
-                # A face of a cube on a table has a horizontal or a vertical normal.
-                c = min(1.0, abs(float(R[:, 2] @ up)))
-                return min(math.asin(c), math.acos(c))
-
+            cost = table_face_cost(up)
         detector = self.detector
+        top = self.face == "top"
         sin_side = math.sin(SIDE_FACE_MAX_TILT)
         pool = []
         for corners in detections:
             p = detector.pose(self.marker, corners, cost)
-            # Only side faces are grasp targets (the fingers close on two of them).
-            if p is not None and abs(float(p.R[:, 2] @ up)) < sin_side:
+            if p is None:
+                continue
+            # Targets: the side faces (normal within 45 deg of horizontal), or the top.
+            n_up = float(p.R[:, 2] @ up)
+            if (n_up > sin_side) if top else (abs(n_up) < sin_side):
                 pool.append((p, corners))
+        target = self._cube_target(T_r)
+        if target is not None and pool:
+            pool = self._one_cube(pool, T_cam, target, gated=self._face is not None)
         if not pool:
             return m
+        tool_z = self._tool_z
 
         def grasp_angle(p) -> float:
             return math.acos(max(-1.0, min(1.0, -float(p.R[:, 2] @ tool_z))))
@@ -350,15 +390,58 @@ class Tracker:
         if refined is not None:
             p = detector.pose(self.marker, refined, cost) or p
         T_c = np.eye(4)
-        T_c[:3, :3] = _upright(p.R, up)
+        T_c[:3, :3] = self._top_quarter(p.R, predicted) if top else _upright(p.R, up)
         T_c[:3, 3] = p.t
-        self._face = _Face(T_cam @ T_c)
+        T_w = T_cam @ T_c
+        self._face = _Face(T_w, T_w[:3, 3] - (0.5 * self.cube_size) * T_w[:3, 2])
         m.seen = True
         m.T_c = T_c
         m.error_px = p.error_px
         m.ambiguous = p.ambiguous
         m.refined = refined is not None
         return m
+
+    def _cube_target(self, T_r: Array) -> Array | None:
+        """The base-frame point the followed cube is nearest to, or None (any cube): the
+        tracked cube's centre once one is locked, else `near`, else, for the top face,
+        the TCP (the cube below the tool). Side faces without `near` are chosen by their
+        grasp direction alone, as before `near` existed."""
+        if self.near is None and self.face != "top":
+            return None
+        if self._face is not None:
+            return self._face.centre
+        return self.near if self.near is not None else T_r[:3, 3]
+
+    def _one_cube(self, pool: list, T_cam: Array, target: Array, gated: bool) -> list:
+        """The detections (pose, corners) of the one cube nearest `target`: each implies a
+        cube centre cube_size / 2 in from its marker; those within SAME_CUBE_EDGES of the
+        nearest one's are its faces. `gated`: [] unless that cube is within SAME_CUBE_EDGES
+        of the target (the tracked cube itself, not another of the same letter)."""
+        R_cam, p_cam = T_cam[:3, :3], T_cam[:3, 3]
+        half = 0.5 * self.cube_size
+        centres = [R_cam @ (p.t - half * p.R[:, 2]) + p_cam for p, _ in pool]
+        dist = [float(np.linalg.norm(c - target)) for c in centres]
+        i = int(np.argmin(dist))
+        radius = SAME_CUBE_EDGES * self.cube_size
+        if gated and dist[i] > radius:
+            return []
+        c0 = centres[i]
+        return [x for x, c in zip(pool, centres, strict=True) if np.linalg.norm(c - c0) < radius]
+
+    def _top_quarter(self, R: Array, predicted: Array | None) -> Array:
+        """A top face's marker rotation R (camera frame) turned by the in-plane quarter turn
+        whose x is nearest the tool's x: the top grasp (tool x = marker x) then turns the
+        tool by at most 45 deg about the vertical. The tracked quarter turn is kept unless
+        another is nearer by HYSTERESIS_RAD."""
+        turned = [R @ Q for Q in _QUARTER]
+        angle = [math.acos(max(-1.0, min(1.0, float(Rq[:, 0] @ self._tool_x)))) for Rq in turned]
+        i = int(np.argmin(angle))
+        if predicted is not None:
+            R_pred = predicted[:3, :3]
+            j = min(range(4), key=lambda j: rotation_angle(turned[j], R_pred))
+            if angle[j] <= angle[i] + HYSTERESIS_RAD:
+                i = j
+        return turned[i]
 
     def _detect(self, gray: NDArray[np.uint8], predicted: Array | None) -> list[Array]:
         """The pattern's detections: first in a window around where the tracked face is
@@ -392,6 +475,12 @@ class Tracker:
         if x1 - x0 < 16 or y1 - y0 < 16:
             return None
         return x0, y0, x1, y1
+
+
+def _check_face(face: object) -> str:
+    if face not in FACES:
+        raise ValueError(f"the target face is 'side' or 'top', got {face!r}")
+    return str(face)
 
 
 def _upright(R: Array, up: Array) -> Array:
