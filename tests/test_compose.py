@@ -1,0 +1,63 @@
+"""programs/compose_word.mrl, the paper's word experiment, on scene "word" (issue 5).
+
+The full runs are slow (a minute of simulated time each): CI runs MATROL_SEEDS of them
+(default 3, fewer than benchmarks/bench_compose.py's 10, which gives the figures).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import bench_compose  # noqa: E402  (the benchmark's own scoring, one definition)
+
+from matrol import resources  # noqa: E402
+from matrol.language.lint import lint_source  # noqa: E402
+from matrol.language.loader import load_program  # noqa: E402
+
+PROGRAM = resources.data_dir("programs") / "compose_word.mrl"
+SEEDS = range(int(os.environ.get("MATROL_SEEDS", "3")))
+
+
+def _run(word: str, cubes: str, seed: int = 0, max_time: float = 400.0):
+    from matrol.robots import create_backend
+    from matrol.runtime.runner import Run, RunOptions
+
+    backend = create_backend("mujoco", scene="word", seed=seed, cubes=cubes)
+    q0 = backend.q.copy()
+    options = RunOptions(seed=seed, max_time=max_time, globals={"word": word})
+    run = Run(load_program(PROGRAM), backend, options)
+    run.execute()
+    return run, q0
+
+
+def test_the_program_and_its_library_lint_clean():
+    for path in (PROGRAM, resources.data_dir("stdlib") / "cubes.mrl"):
+        assert lint_source(path.read_text(), str(path)) == []
+
+
+def test_a_missing_letter_is_named_before_anything_moves():
+    run, q0 = _run("ROBOT", "RBOTXY")  # one O short
+    assert run.status == "error"
+    assert "not on the table: O (the word ROBOT)" in run.error.message
+    assert run.error.span.path.endswith("compose_word.mrl")
+    assert np.max(np.abs(run.backend.q - q0)) < 1e-3  # looked from where it started
+    assert run.backend.time < 1.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", SEEDS)
+def test_the_word_is_composed(seed):
+    word = bench_compose.WORDS[seed % len(bench_compose.WORDS)]
+    cubes = bench_compose.scene_letters(word, seed)
+    run, _ = _run(word, cubes, seed)
+    assert run.status == "ok", run.error
+    for pos_err, yaw_err, tilt in bench_compose.slot_errors(word, run.report()["objects"]):
+        assert pos_err < bench_compose.POS_TOL
+        assert yaw_err < bench_compose.YAW_TOL_DEG and tilt < bench_compose.UPRIGHT_TOL_DEG
