@@ -49,7 +49,7 @@ at FRAME 1, where tool x is world up) and looks along +z, its image upright ther
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -302,23 +302,42 @@ def random_cubes(letters: str, seed: int) -> list[Cube]:
     already placed and neither it nor they stand in another's grasp lane or line of sight
     (`_in_the_way`). ValueError if there is no room."""
     rng = np.random.default_rng(seed)
+
+    def draw() -> tuple[Array, float]:
+        xy = np.array([rng.uniform(*CUBE_REGION_X), rng.uniform(-CUBE_REGION_Y, CUBE_REGION_Y)])
+        return xy, rng.uniform(-math.pi, math.pi)
+
+    def fits(xy: Array, yaw: float, placed: list[tuple[Array, float]]) -> bool:
+        return all(
+            np.hypot(*(xy - p)) >= CUBE_MIN_DISTANCE
+            and not _in_the_way(p, w, xy)
+            and not _in_the_way(xy, yaw, p)
+            for p, w in placed
+        )
+
     z = CUBE_TABLE_TOP + CUBE_SIZE / 2
+    return _throw_darts(letters, z, draw, fits, f"on the table with seed {seed}")
+
+
+def _throw_darts(
+    letters: str,
+    z: float,
+    draw: Callable[[], tuple[Array, float]],
+    fits: Callable[[Array, float, list[tuple[Array, float]]], bool],
+    where: str,
+) -> list[Cube]:
+    """Dart throwing: for each cube up to PLACEMENT_TRIES draws (xy, yaw) = draw(), the
+    first that fits the cubes already placed is kept. ValueError when one finds no room."""
     placed: list[tuple[Array, float]] = []
     cubes = []
     for key, letter in zip(cube_keys(letters), letters, strict=True):
         for _ in range(PLACEMENT_TRIES):
-            xy = np.array([rng.uniform(*CUBE_REGION_X), rng.uniform(-CUBE_REGION_Y, CUBE_REGION_Y)])
-            yaw = rng.uniform(-math.pi, math.pi)
-            if all(
-                np.hypot(*(xy - p)) >= CUBE_MIN_DISTANCE
-                and not _in_the_way(p, w, xy)
-                and not _in_the_way(xy, yaw, p)
-                for p, w in placed
-            ):
+            xy, yaw = draw()
+            if fits(xy, yaw, placed):
                 break
         else:
             raise ValueError(
-                f"no room for {len(letters)} cubes on the table with seed {seed} "
+                f"no room for {len(letters)} cubes {where} "
                 f"(placed {len(placed)}); use fewer cubes or another seed"
             )
         placed.append((xy, yaw))
@@ -413,28 +432,20 @@ def scattered_cubes(letters: str, seed: int, min_gap: float = WORD_MIN_GAP) -> l
         )
     rng = np.random.default_rng(seed)
     h = CUBE_SIZE / 2
-    z = BENCH_TOP + h
     clear = CUBE_SIZE * math.sqrt(2.0) + min_gap  # centres this far apart never conflict
-    placed: list[tuple[Array, float]] = []
-    cubes = []
-    for key, letter in zip(cube_keys(letters), letters, strict=True):
-        for _ in range(PLACEMENT_TRIES):
-            xy = np.array([rng.uniform(SCATTER_X[0] + h, SCATTER_X[1] - h),
-                           rng.uniform(-SCATTER_Y + h, SCATTER_Y - h)])  # fmt: skip
-            yaw = rng.uniform(-math.pi, math.pi)
-            if in_scatter_region(square_corners(xy, yaw)) and all(
-                math.hypot(*(xy - p)) >= clear or square_gap(p, w, xy, yaw) >= min_gap
-                for p, w in placed
-            ):
-                break
-        else:
-            raise ValueError(
-                f"no room for {len(letters)} cubes in scene 'word' with seed {seed} "
-                f"(placed {len(placed)}); use fewer cubes or another seed"
-            )
-        placed.append((xy, yaw))
-        cubes.append(Cube(key, letter, np.concatenate((xy, [z], yaw_quat(yaw)))))
-    return cubes
+
+    def draw() -> tuple[Array, float]:
+        xy = np.array([rng.uniform(SCATTER_X[0] + h, SCATTER_X[1] - h),
+                       rng.uniform(-SCATTER_Y + h, SCATTER_Y - h)])  # fmt: skip
+        return xy, rng.uniform(-math.pi, math.pi)
+
+    def fits(xy: Array, yaw: float, placed: list[tuple[Array, float]]) -> bool:
+        return in_scatter_region(square_corners(xy, yaw)) and all(
+            math.hypot(*(xy - p)) >= clear or square_gap(p, w, xy, yaw) >= min_gap
+            for p, w in placed
+        )
+
+    return _throw_darts(letters, BENCH_TOP + h, draw, fits, f"in scene 'word' with seed {seed}")
 
 
 def slot_centres(n: int) -> Array:
