@@ -26,7 +26,7 @@ LABEL task{k}
 SPEED 0.{s};                      % approach speed
 ACC 0.5
 TRAJECTORY cartesian, trapezoid
-FRAME {f} = [0.{x} -0.1 0.9 0.707 0 0.707 0]';
+FRAME {f} = [0.{x} -0.1 0.9 0.707 0 -0.707 0]';
 APPRO {f} + [0.05 0 0 0 0 0], 0.1
 MOVE {f}
 FOR i = 1 TO 3 STEP 1

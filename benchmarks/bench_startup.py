@@ -19,7 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
-SMALL = """FRAME 1 = [0.5 0 0.8 0.707 0 0.707 0]'
+SMALL = """FRAME 1 = [0.5 0 0.8 0.707 0 -0.707 0]'
 SPEED 0.5
 MOVE 1
 GOSUB done

@@ -27,8 +27,8 @@ from matrol.runtime.runner import Run
 PROGRAM = """
 SPEED 0.2
 ACC 0.5
-FRAME 1 = [0.55, -0.25, 0.75, 0.5, 0.5, 0.5, 0.5]
-FRAME 2 = [0.45, 0.30, 0.95, 0.707, 0, 0.707, 0]
+FRAME 1 = [0.55, -0.25, 0.75, 0.5, -0.5, -0.5, -0.5]
+FRAME 2 = [0.45, 0.30, 0.95, 0.707, 0, -0.707, 0]
 REPEAT
   MOVE 1
   MOVE 2
