@@ -58,6 +58,7 @@ def test_the_word_is_composed(seed):
     cubes = bench_compose.scene_letters(word, seed)
     run, _ = _run(word, cubes, seed)
     assert run.status == "ok", run.error
-    for pos_err, yaw_err, tilt in bench_compose.slot_errors(word, run.report()["objects"]):
+    errors, _ = bench_compose.slot_errors(word, run.report()["objects"])
+    for pos_err, yaw_err, tilt in errors:
         assert pos_err < bench_compose.POS_TOL
         assert yaw_err < bench_compose.YAW_TOL_DEG and tilt < bench_compose.UPRIGHT_TOL_DEG
