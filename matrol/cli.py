@@ -14,6 +14,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
+import shlex
 import sys
 import tempfile
 from pathlib import Path
@@ -375,9 +377,45 @@ def stated_cube_poses(program) -> dict:
     return poses
 
 
+STATED_OPTIONS = re.compile(r"^%\s*matrol run:(.*)$")
+
+
+def stated_scene_options(program) -> dict:
+    """The simulated cell a program asks for on a `% matrol run: --scene word [--cubes
+    LETTERS]` line among its leading comments: {"scene": ..., "cubes": ...} as given."""
+    for number, line in enumerate(program.source.split("\n"), start=1):
+        text = line.strip()
+        if not text:
+            continue
+        if not text.startswith("%"):
+            break
+        if m := STATED_OPTIONS.match(text):
+            parser = argparse.ArgumentParser(
+                prog="% matrol run:", add_help=False, exit_on_error=False
+            )
+            parser.add_argument("--scene")
+            parser.add_argument("--cubes")
+            try:
+                stated, rest = parser.parse_known_args(shlex.split(m[1]))
+            except (argparse.ArgumentError, ValueError) as exc:
+                raise UsageError(f"{program.path}:{number}: {exc}") from None
+            if rest:
+                raise UsageError(
+                    f"{program.path}:{number}: a program may state --scene and --cubes "
+                    f"only, not {rest[0]!r}"
+                )
+            return {k: v for k, v in vars(stated).items() if v is not None}
+    return {}
+
+
 def backend_options(args, backend: str, program) -> dict:
-    """create_backend options from --scene, --seed, --cubes, --max-force and --view."""
+    """create_backend options from --scene, --seed, --cubes, --max-force and --view; the
+    scene (and its cubes) the program states for itself when --scene is not given."""
     given = {"scene": args.scene, "cubes": args.cubes, "max_force": args.max_force}
+    if backend == "mujoco" and args.scene is None:
+        stated = stated_scene_options(program)
+        given["scene"] = stated.get("scene")
+        given["cubes"] = args.cubes or stated.get("cubes")
     if backend != "mujoco":
         flags = [f"--{k.replace('_', '-')}" for k, v in given.items() if v is not None]
         if args.view:
@@ -388,7 +426,7 @@ def backend_options(args, backend: str, program) -> dict:
     options = {k: v for k, v in given.items() if v is not None}
     options["seed"] = args.seed
     options["view"] = args.view
-    if args.scene == "placed":
+    if given["scene"] == "placed":
         options["poses"] = stated_cube_poses(program)
     return options
 

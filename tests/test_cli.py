@@ -270,3 +270,34 @@ def test_lint_json_format_fields(tmp_path):
     e001 = by_code["E001"]
     assert (e001["path"], e001["line"], e001["col"]) == ("b.mrl", 2, 6)
     assert e001["message"] == "unexpected ')'"
+
+
+# ---- the scene a program states for itself ---------------------------------------------------
+
+
+def _scene_args(*extra: str):
+    from matrol.cli import build_parser
+
+    return build_parser().parse_args(["run", "p.mrl", *extra])
+
+
+def test_a_program_states_its_scene_and_the_command_line_wins():
+    from matrol.cli import backend_options
+    from matrol.language.parser import parse
+
+    program = parse("% the word game\n% matrol run: --scene word --cubes ROBOTX\nx = 1\n", "p.mrl")
+    assert backend_options(_scene_args(), "mujoco", program)["scene"] == "word"
+    assert backend_options(_scene_args(), "mujoco", program)["cubes"] == "ROBOTX"
+    assert backend_options(_scene_args("--cubes", "AB"), "mujoco", program)["cubes"] == "AB"
+    given = backend_options(_scene_args("--scene", "default"), "mujoco", program)
+    assert given["scene"] == "default" and "cubes" not in given  # the stated cubes were for word
+    assert backend_options(_scene_args(), "kinematic", program) == {}  # a default for the simulator
+    late = parse("x = 1\n% matrol run: --scene word\n", "p.mrl")  # not a leading comment
+    assert "scene" not in backend_options(_scene_args(), "mujoco", late)
+
+
+def test_a_stated_option_that_is_not_a_scene_option_is_a_usage_error(tmp_path, capsys):
+    path = write(tmp_path, "p.mrl", "% matrol run: --scene word --max-force 5\nx = 1\n")
+    assert main(["run", str(path), "--sim"]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}:1: a program may state --scene and --cubes only, not '--max-force'" in err
