@@ -143,7 +143,8 @@ class MarkerPose:
         return T
 
 
-def _area(c: Array) -> float:
+def polygon_area(c: Array) -> float:
+    """Area of the polygon with corners c (n, 2), px^2 (the shoelace formula)."""
     x, y = c[:, 0], c[:, 1]
     return 0.5 * abs(float(x @ np.roll(y, -1) - y @ np.roll(x, -1)))
 
@@ -319,7 +320,7 @@ class MarkerDetector:
         """Marker id -> corners (4, 2), px (the largest detection of an id seen twice)."""
         out: dict[int, Array] = {}
         for i, c in self.detect_list(gray):
-            if i not in out or _area(c) > _area(out[i]):
+            if i not in out or polygon_area(c) > polygon_area(out[i]):
                 out[i] = c
         return out
 

@@ -63,7 +63,13 @@ from itertools import permutations, product
 import numpy as np
 from numpy.typing import NDArray
 
-from matrol.vision.detect import MarkerDetector, refine_edges, rotation_angle, table_face_cost
+from matrol.vision.detect import (
+    MarkerDetector,
+    polygon_area,
+    refine_edges,
+    rotation_angle,
+    table_face_cost,
+)
 
 Array = NDArray[np.float64]
 
@@ -155,11 +161,6 @@ def wrap_quarter(angle: float) -> float:
     return angle - (math.pi / 2) * math.ceil(angle / (math.pi / 2) - 0.5)
 
 
-def _polygon_area(c: Array) -> float:
-    x, y = c[:, 0], c[:, 1]
-    return 0.5 * abs(float(x @ np.roll(y, -1) - y @ np.roll(x, -1)))
-
-
 def scan_cubes(
     gray: NDArray[np.uint8],
     detector: MarkerDetector,
@@ -189,7 +190,7 @@ def scan_cubes(
             R = R_cam @ pose.R
             p = R_cam @ pose.t + p_cam
             options.append(_FacePose(R, p, p - half * R[:, 2]))
-            weight = weight or _polygon_area(c) * cos_view**2
+            weight = weight or polygon_area(c) * cos_view**2
         if options:
             sightings.append(_Sighting(letter, options, weight))
     sightings.sort(key=lambda s: -s.weight)
