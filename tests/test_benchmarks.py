@@ -4,14 +4,10 @@ a frame convention change once left bench_tick asking for a frame out of reach).
 from __future__ import annotations
 
 import importlib
-import sys
-from pathlib import Path
 
 import pytest
 
 from matrol.language.lint import lint_source
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 
 def _programs():

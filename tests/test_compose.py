@@ -7,19 +7,14 @@ The full runs are slow (a minute of simulated time each): CI runs MATROL_SEEDS o
 from __future__ import annotations
 
 import os
-import sys
-from pathlib import Path
 
+import bench_compose  # the benchmark's own scoring, one definition (pytest's pythonpath)
 import numpy as np
 import pytest
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-import bench_compose  # noqa: E402  (the benchmark's own scoring, one definition)
-
-from matrol import resources  # noqa: E402
-from matrol.language.lint import lint_source  # noqa: E402
-from matrol.language.loader import load_program  # noqa: E402
+from matrol import resources
+from matrol.language.lint import lint_source
+from matrol.language.loader import load_program
 
 PROGRAM = resources.data_dir("programs") / "compose_word.mrl"
 SEEDS = range(int(os.environ.get("MATROL_SEEDS", "3")))
