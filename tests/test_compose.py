@@ -20,13 +20,14 @@ PROGRAM = resources.data_dir("programs") / "compose_word.mrl"
 SEEDS = range(int(os.environ.get("MATROL_SEEDS", "3")))
 
 
-def _run(word: str, cubes: str, seed: int = 0, max_time: float = 400.0):
+def _run(word: str | None, cubes: str, seed: int = 0, max_time: float = 400.0):
     from matrol.robots import create_backend
     from matrol.runtime.runner import Run, RunOptions
 
     backend = create_backend("mujoco", scene="word", seed=seed, cubes=cubes)
     q0 = backend.q.copy()
-    options = RunOptions(seed=seed, max_time=max_time, globals={"word": word})
+    given = {} if word is None else {"word": word}
+    options = RunOptions(seed=seed, max_time=max_time, globals=given)
     run = Run(load_program(PROGRAM), backend, options)
     run.execute()
     return run, q0
@@ -44,6 +45,12 @@ def test_a_missing_letter_is_named_before_anything_moves():
     assert run.error.span.path.endswith("compose_word.mrl")
     assert np.max(np.abs(run.backend.q - q0)) < 1e-3  # looked from where it started
     assert run.backend.time < 1.0
+
+
+def test_without_a_word_it_composes_matrol():
+    run, _ = _run(None, "ABC")
+    assert run.status == "error"
+    assert "not on the table: LMORT (the word MATROL)" in run.error.message
 
 
 @pytest.mark.slow
