@@ -3,14 +3,13 @@
 Matlab-flavoured helpers (sin, norm, zeros, ...; Python's own abs, min, max, sum and
 round are left unshadowed, since escapes are Python), frame builders for the three ways
 the paper names orientations (quaternion, roll-pitch-yaw, ZYZ Euler), and a
-read-only view of the robot. docs/language.md lists them; later layers (vision)
-add their builtins through `register`.
+read-only view of the robot. docs/language.md lists them; the vision builtins are bound
+into a run's namespace by `matrol.vision.builtins.install`.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 
 import numpy as np
 
@@ -232,19 +231,10 @@ BUILTINS: dict[str, object] = {
     "T2frame": _T2frame,
 }
 
-_EXTRA: dict[str, Callable[..., object]] = {}
-
-
-def register(name: str, value: object) -> None:
-    """Add a builtin (the vision layer registers atks, vsm_Rot, ...)."""
-    _EXTRA[name] = value
-
-
 def make_namespace(arm) -> dict:
     """A fresh program namespace: builtins, operators, the robot view."""
     ns: dict = {"__name__": "__matrol__"}
     ns.update(BUILTINS)
-    ns.update(_EXTRA)
     ns.update(OPERATORS)
     ns.update({f"__m_fn_{name}": fn for name, fn in MATLAB_FUNCTIONS.items()})
     ns["robot"] = RobotView(arm)

@@ -169,10 +169,6 @@ class PBVS:
         self._last_trans = 0.0  # the previous step's length, m and rad
         self._last_rot = 0.0
 
-    def set_T_d(self, T_d: Array) -> None:
-        self.T_d = np.asarray(T_d, dtype=float)
-        self._T_d_inv = inverse(self.T_d)
-
     def reset(self) -> None:
         """A new episode: the reference starts at rest."""
         self._last_trans = self._last_rot = 0.0

@@ -267,10 +267,6 @@ class Tracker:
         self.face = _check_face(face)
         self._face = None
 
-    @property
-    def active(self) -> bool:
-        return self.marker is not None
-
     # --- the clock -------------------------------------------------------------------
 
     def tick(self, now: float, moving: bool = False) -> Measurement | None:
