@@ -98,6 +98,10 @@ DROP_X = (-0.44, -0.36)
 DROP_Y = 0.08
 DROP_TOP = 0.812
 """Below FRAME 2's held cube, tilted by the 15 deg incline: lowest edge 0.85 - 0.031."""
+LISTING_FRAME_2 = (-0.393, 0.0, 0.85, 0.707, 0.0, 0.707, 0.0)
+"""The listing's FRAME 2 (programs/visual_servo.mrl), as the program writes it: the frame
+[x y z qw qx qy qz] at which it releases cube A over the drop shelf (tests/test_outcomes.py
+reads the program and checks that they agree)."""
 READY_Q = (0.0, 0.850426, 0.0, -1.068558, 0.0, -1.352665, 0.0)
 """Start posture of the default scene: the TCP at the listing's FRAME 1, the arm in its
 x-z plane with the elbow toward +x, away from the cubes (S2 48.7, E1 -61.2, W1 -77.5 deg).
