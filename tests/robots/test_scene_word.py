@@ -108,6 +108,31 @@ def test_the_layout_constants_fit_together() -> None:
     assert pytest.approx(sc.BENCH_TOP + H) == sc.SLOT_Z
 
 
+def test_compose_word_lays_out_the_scenes_slot_row() -> None:
+    """programs/compose_word.mrl's `slots = [...]` line, run as the program runs it, puts
+    slot i at (slot_centres(n)[i], SLOT_Z) with yaw 0, for every word length."""
+    from matrol.language import ast
+    from matrol.language.loader import load_program
+    from matrol.resources import data_dir
+    from matrol.runtime.builtins import frame_rpy
+
+    program = load_program(data_dir("programs") / "compose_word.mrl")
+    [line] = [
+        line.code
+        for stmt in ast.walk_statements(program.body)
+        if isinstance(stmt, ast.Escape)
+        for line in stmt.lines
+        if line.code.startswith("slots = ")
+    ]
+    for n in range(1, sc.SLOT_ROW_MAX + 1):
+        namespace = {"frame_rpy": frame_rpy, "n": n}
+        exec(line, namespace)  # noqa: S102 - the program's own line
+        poses = np.array([frame_to_pose(f) for f in namespace["slots"]])
+        np.testing.assert_allclose(poses[:, :2], sc.slot_centres(n), atol=1e-12)
+        np.testing.assert_allclose(poses[:, 2], sc.SLOT_Z, atol=1e-12)
+        np.testing.assert_allclose(np.abs(poses[:, 3]), 1.0)  # yaw 0 (outcomes.word_row)
+
+
 @pytest.mark.parametrize("count", [6, 7, 8])
 def test_scattered_cubes_keep_the_gap_on_the_table_out_of_the_slot_strip(count: int) -> None:
     letters = sc.WORD_CUBES[:count]
