@@ -231,6 +231,7 @@ BUILTINS: dict[str, object] = {
     "T2frame": _T2frame,
 }
 
+
 def make_namespace(arm) -> dict:
     """A fresh program namespace: builtins, operators, the robot view."""
     ns: dict = {"__name__": "__matrol__"}
