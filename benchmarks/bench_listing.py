@@ -4,8 +4,9 @@ Each seed builds the default MuJoCo cell (cubes ABC, camera noise on, as `matrol
 programs/visual_servo.mrl --sim --seed N`), runs the listing to its end and reads the
 ground truth: cube A is released at FRAME 2 when the run ends "ok" and A's centre lies
 within 1.5 cm horizontally of FRAME 2's position (-0.393, 0) and rests upright (its z
-axis within 10 deg of vertical). Goal: at least 19 of 20 seeds, none in an uncaught
-exception (one would end this script with a traceback).
+axis within 10 deg of vertical): matrol.outcomes.listing_release on the run report's
+objects. Goal: at least 19 of 20 seeds, none in an uncaught exception (one would end
+this script with a traceback).
 
 Prints a line per seed, then LAST a JSON line {"seeds", "released", "success_rate",
 "max_release_err_mm", "median_release_err_mm", "max_tilt_deg", "median_sim_s",
@@ -18,21 +19,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import statistics
 import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-FRAME_2_XY = (-0.393, 0.0)
-RELEASE_TOL = 0.015
-UPRIGHT_TOL_DEG = 10.0
-
 
 def run_seed(seed: int) -> dict:
     from matrol.language.loader import load_program
-    from matrol.motion.rotations import quat_to_matrix
+    from matrol.outcomes import listing_release
     from matrol.resources import data_dir
     from matrol.robots import create_backend
     from matrol.runtime.runner import Run, RunOptions
@@ -43,14 +39,13 @@ def run_seed(seed: int) -> dict:
     wall = time.perf_counter()
     status = run.execute()
     wall = time.perf_counter() - wall
-    a = backend.object_poses()["A"]
+    release = listing_release(run.report()["objects"])
     backend.close()
-    err = math.hypot(a[0] - FRAME_2_XY[0], a[1] - FRAME_2_XY[1])
-    tilt = math.degrees(math.acos(min(1.0, abs(float(quat_to_matrix(a[3:])[2, 2])))))
-    ok = status == "ok" and err < RELEASE_TOL and tilt < UPRIGHT_TOL_DEG
-    why = "" if ok else (run.error.message if run.error else f"A at {a[:3].round(3).tolist()}")
-    return {"seed": seed, "ok": ok, "status": status, "err_m": err, "tilt_deg": tilt,
-            "sim_s": backend.time, "wall_s": wall, "why": why}  # fmt: skip
+    ok = status == "ok" and release.ok
+    why = "" if ok else (run.error.message if run.error else release.why)
+    return {"seed": seed, "ok": ok, "status": status, "err_m": release.err_m,
+            "tilt_deg": release.tilt_deg, "sim_s": backend.time, "wall_s": wall,
+            "why": why}  # fmt: skip
 
 
 def main() -> None:
