@@ -6,10 +6,11 @@ scattered at any yaw as close as 5 mm (matrol.robots.scene). A run succeeds when
 "ok" and every slot holds a cube of its letter: centre within 1 cm (horizontally) of the
 slot, yaw within 10 deg of the slot's (a cube's yaw counts modulo a quarter turn, as its
 shape and its six markers do), upright (z axis within 10 deg of vertical). Same-letter
-cubes are matched to their slots by the nearest assignment.
+cubes are matched to their slots by the nearest assignment (matrol.outcomes.word_row on
+the run report's objects; the slots are matrol.robots.scene.slot_centres).
 
 The cubes the word does not use stay on the table: how far the picks pushed them is
-"max_bystander_shift_mm" (start to end, horizontally).
+"max_bystander_shift_mm" (start to end, horizontally: matrol.outcomes.bystander_shift).
 
 Prints a line per run, then LAST a JSON line {"runs", "success_rate", "sim_s_per_cube",
 "realtime_factor", "max_slot_err_mm", "max_yaw_err_deg", "max_bystander_shift_mm",
@@ -21,22 +22,16 @@ Prints a line per run, then LAST a JSON line {"runs", "success_rate", "sim_s_per
 from __future__ import annotations
 
 import argparse
-import itertools
 import json
-import math
 import os
 import random
 import string
 import time
 
-import numpy as np
-
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 WORDS = ("ROBOT", "CUBE", "MATROL", "GRASP", "PAPER", "SERVO", "LETTER", "GRIP", "CAMERA",
          "FORCE")  # fmt: skip
-SLOT_X, SLOT_PITCH, SLOT_Z = 0.40, 0.07, 0.325  # the program's row
-POS_TOL, YAW_TOL_DEG, UPRIGHT_TOL_DEG = 0.01, 10.0, 10.0
 
 
 def scene_letters(word: str, seed: int) -> str:
@@ -49,42 +44,9 @@ def scene_letters(word: str, seed: int) -> str:
     return "".join(letters)
 
 
-def slot_errors(word: str, objects: dict) -> tuple[list[tuple[float, float, float]], set[str]]:
-    """(position error m, yaw error deg, tilt deg) of the cube in each slot, and the keys
-    of the cubes matched to slots."""
-    from matrol.motion.pose import frame_to_pose
-    from matrol.motion.rotations import quat_to_matrix
-
-    def cube(key: str):
-        p = frame_to_pose(objects[key])
-        R = quat_to_matrix(p[3:])
-        yaw = math.degrees(math.atan2(R[1, 0], R[0, 0]))
-        tilt = math.degrees(math.acos(min(1.0, abs(float(R[2, 2])))))
-        return p[:2], yaw, tilt
-
-    out = []
-    used: set[str] = set()
-    n = len(word)
-    for letter in sorted(set(word)):
-        slots = [(SLOT_X, SLOT_PITCH * (i - (n - 1) / 2))
-                 for i, c in enumerate(word) if c == letter]  # fmt: skip
-        keys = [k for k in objects if k.split("_")[0] == letter]
-        best, best_keys = None, ()
-        for chosen in itertools.permutations(keys, len(slots)):
-            errs = []
-            for key, (sx, sy) in zip(chosen, slots, strict=True):
-                xy, yaw, tilt = cube(key)
-                yaw_err = abs((yaw + 45.0) % 90.0 - 45.0)  # slots have yaw 0
-                errs.append((math.hypot(xy[0] - sx, xy[1] - sy), yaw_err, tilt))
-            if best is None or sum(e[0] for e in errs) < sum(e[0] for e in best):
-                best, best_keys = errs, chosen
-        out.extend(best or [(math.inf, math.inf, math.inf)] * len(slots))
-        used.update(best_keys)
-    return out, used
-
-
 def run_once(seed: int) -> dict:
     from matrol.language.loader import load_program
+    from matrol.outcomes import bystander_shift, word_row
     from matrol.resources import data_dir
     from matrol.robots import create_backend
     from matrol.runtime.runner import Run, RunOptions
@@ -92,24 +54,20 @@ def run_once(seed: int) -> dict:
     word = WORDS[seed % len(WORDS)]
     cubes = scene_letters(word, seed)
     backend = create_backend("mujoco", scene="word", seed=seed, cubes=cubes)
-    start = {k: v[:2].copy() for k, v in backend.object_poses().items()}
+    start = {k: v.copy() for k, v in backend.object_poses().items()}
     program = load_program(data_dir("programs") / "compose_word.mrl")
     run = Run(program, backend, RunOptions(seed=seed, max_time=400.0, globals={"word": word}))
     wall = time.perf_counter()
     status = run.execute()
     wall = time.perf_counter() - wall
-    errors, used = slot_errors(word, run.report()["objects"])
-    end = backend.object_poses()
-    shift = max((float(np.hypot(*(end[k][:2] - xy))) for k, xy in start.items() if k not in used),
-                default=0.0)  # fmt: skip
+    row = word_row(word, run.report()["objects"])
+    shift = bystander_shift(start, backend.object_poses(), row.used)
     backend.close()
-    ok = status == "ok" and all(
-        p < POS_TOL and y < YAW_TOL_DEG and t < UPRIGHT_TOL_DEG for p, y, t in errors
-    )
-    why = "" if ok else (run.error.message if run.error else f"slots {errors}")
+    ok = status == "ok" and row.ok
+    why = "" if ok else (run.error.message if run.error else row.why)
     return {"seed": seed, "word": word, "cubes": cubes, "ok": ok, "status": status,
-            "errors": errors, "shift_m": shift, "sim_s": backend.time, "wall_s": wall,
-            "why": why}  # fmt: skip
+            "errors": row.errors, "shift_m": shift.max_m, "sim_s": backend.time,
+            "wall_s": wall, "why": why}  # fmt: skip
 
 
 def main() -> None:
