@@ -125,6 +125,16 @@ def pose_inverse(a: ArrayLike) -> Array:
     return _pose(-(quat_to_matrix(q) @ a[:3]), q)
 
 
+def transform_inverse(T: ArrayLike) -> Array:
+    """Inverse of a 4x4 rigid transform [[R, p], [0, 1]]: [[R^T, -R^T p], [0, 1]]."""
+    T = np.asarray(T, dtype=float)
+    R_t = T[:3, :3].T
+    out = np.eye(4)
+    out[:3, :3] = R_t
+    out[:3, 3] = -(R_t @ T[:3, 3])
+    return out
+
+
 def _offset(d: ArrayLike) -> tuple[Array, Array | None]:
     """Split an offset into translation and (for a 6-vector) the rpy quaternion."""
     d = np.asarray(d, dtype=float).ravel()

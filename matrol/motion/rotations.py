@@ -23,6 +23,12 @@ is defined, and the last angle is returned as 0.
 Slerp along the shortest arc: slerp(q0, q1, s) = q0 (x) (conj(q0) (x) q1)^s with q1
 negated when q0 . q1 < 0.
 
+Rotation matrices: the angle theta of R and the angle between two orientations come
+from atan2 of (sin theta, cos theta), never from acos of the trace, which loses every angle
+below 1.5e-8 rad; rotation_log R = theta u and rotation_exp (Rodrigues) are the matrix
+logarithm and exponential as rotation vectors. This module is matrol's one home for SO(3)
+maths: motion, vision and the language all call it.
+
 The scalar functions work on plain floats (one `tolist()` per argument): they run per
 control tick, where numpy's per-call overhead on 4-vectors dominates.
 """
@@ -78,13 +84,9 @@ def quat_normalize(q: ArrayLike) -> Array:
     return np.array((w / n, x / n, y / n, z / n))
 
 
-def quat_to_matrix(q: ArrayLike) -> Array:
-    """Rotation matrix of a quaternion (normalised first, so any nonzero q is accepted)."""
-    w, x, y, z = _floats(q)
-    n2 = w * w + x * x + y * y + z * z
-    if not n2 > 0.0:
-        raise ValueError(f"cannot convert a zero quaternion {[w, x, y, z]} to a matrix")
-    s = 2.0 / n2
+def _matrix(w: float, x: float, y: float, z: float) -> Array:
+    """R(q) of a nonzero quaternion given as floats (normalised on the way)."""
+    s = 2.0 / (w * w + x * x + y * y + z * z)
     xx, yy, zz = s * x * x, s * y * y, s * z * z
     xy, xz, yz = s * x * y, s * x * z, s * y * z
     wx, wy, wz = s * w * x, s * w * y, s * w * z
@@ -97,8 +99,16 @@ def quat_to_matrix(q: ArrayLike) -> Array:
     )
 
 
-def matrix_to_quat(R: ArrayLike) -> Array:
-    """Quaternion (w >= 0, unit) of a rotation matrix, by Shepperd's method.
+def quat_to_matrix(q: ArrayLike) -> Array:
+    """Rotation matrix of a quaternion (normalised first, so any nonzero q is accepted)."""
+    w, x, y, z = _floats(q)
+    if not w * w + x * x + y * y + z * z > 0.0:
+        raise ValueError(f"cannot convert a zero quaternion {[w, x, y, z]} to a matrix")
+    return _matrix(w, x, y, z)
+
+
+def _quat(R: ArrayLike) -> tuple[float, float, float, float]:
+    """The unit quaternion (w >= 0) of a rotation matrix as floats, by Shepperd's method.
 
     The component with the largest magnitude is computed from the diagonal and the other
     three from off-diagonal sums/differences divided by it, so no division by a small
@@ -126,7 +136,12 @@ def matrix_to_quat(R: ArrayLike) -> Array:
     n = math.sqrt(w * w + x * x + y * y + z * z)
     if w < 0.0:
         n = -n
-    return np.array((w / n, x / n, y / n, z / n))
+    return w / n, x / n, y / n, z / n
+
+
+def matrix_to_quat(R: ArrayLike) -> Array:
+    """Quaternion (w >= 0, unit) of a rotation matrix, by Shepperd's method (`_quat`)."""
+    return np.array(_quat(R))
 
 
 def _relative(a: ArrayLike, b: ArrayLike) -> tuple[float, float, float, float]:
@@ -155,7 +170,7 @@ def quat_from_axis_angle(axis: ArrayLike, angle: float) -> Array:
     A zero axis is accepted only with a zero angle (identity).
     """
     x, y, z = _floats(axis)
-    n = math.sqrt(x * x + y * y + z * z)
+    n = math.hypot(x, y, z)
     if n == 0.0:
         if angle == 0.0:
             return np.array((1.0, 0.0, 0.0, 0.0))
@@ -169,7 +184,7 @@ def quat_to_axis_angle(q: ArrayLike) -> tuple[Array, float]:
     w, x, y, z = _floats(q)
     if w < 0.0:
         w, x, y, z = -w, -x, -y, -z
-    s = math.sqrt(x * x + y * y + z * z)
+    s = math.hypot(x, y, z)
     if s == 0.0:
         return np.array((1.0, 0.0, 0.0)), 0.0
     # atan2 keeps full precision at both small angles and angles near pi.
@@ -179,7 +194,7 @@ def quat_to_axis_angle(q: ArrayLike) -> tuple[Array, float]:
 def quat_angle(a: ArrayLike, b: ArrayLike) -> float:
     """Rotation angle in [0, pi] between orientations a and b (sign of either ignored)."""
     w, x, y, z = _relative(a, b)
-    return 2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), abs(w))
+    return 2.0 * math.atan2(math.hypot(x, y, z), abs(w))
 
 
 def rpy_to_matrix(roll: float, pitch: float, yaw: float) -> Array:
@@ -265,7 +280,59 @@ def slerp(q0: ArrayLike, q1: ArrayLike, s: float) -> Array:
     return np.array((w / n, x / n, y / n, z / n))
 
 
+def rotation_angle(R: ArrayLike) -> float:
+    """Rotation angle in [0, pi] of a rotation matrix,
+
+        theta = atan2(|(R - R^T)^vee| / 2, (trace R - 1) / 2)   (sin theta, cos theta),
+
+    accurate to a few ulps of theta at every angle. acos((trace R - 1) / 2) is not: near
+    theta = 0 its argument rounds to 1 - k eps, so it returns 0 below 1.5e-8 rad and loses
+    eps / theta relative precision above (near pi it loses the same through sin theta).
+    """
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = _floats(R)
+    return math.atan2(math.hypot(r21 - r12, r02 - r20, r10 - r01), r00 + r11 + r22 - 1.0)
+
+
+def matrix_angle(Ra: ArrayLike, Rb: ArrayLike) -> float:
+    """Rotation angle in [0, pi] between orientations Ra and Rb: `rotation_angle` of
+    Ra^T Rb (the same as of Rb Ra^T), without forming the product.
+
+    With a_k, b_k the k-th rows of Ra and Rb, trace(Ra^T Rb) = sum_k a_k . b_k and
+    (Ra^T Rb - Rb^T Ra)^vee = -sum_k a_k x b_k.
+    """
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = _floats(Ra)
+    (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = _floats(Rb)
+    c = (
+        a00 * b00 + a01 * b01 + a02 * b02
+        + a10 * b10 + a11 * b11 + a12 * b12
+        + a20 * b20 + a21 * b21 + a22 * b22
+        - 1.0
+    )  # fmt: skip
+    x = a01 * b02 - a02 * b01 + a11 * b12 - a12 * b11 + a21 * b22 - a22 * b21
+    y = a02 * b00 - a00 * b02 + a12 * b10 - a10 * b12 + a22 * b20 - a20 * b22
+    z = a00 * b01 - a01 * b00 + a10 * b11 - a11 * b10 + a20 * b21 - a21 * b20
+    return math.atan2(math.hypot(x, y, z), c)
+
+
 def rotation_log(R: ArrayLike) -> Array:
-    """Rotation vector angle * axis (angle in [0, pi]) of a rotation matrix, shape (3,)."""
-    axis, angle = quat_to_axis_angle(matrix_to_quat(R))
-    return axis * angle
+    """Rotation vector theta u (theta in [0, pi]) of a rotation matrix, shape (3,).
+
+    From the quaternion q = [cos(theta/2), sin(theta/2) u] (w >= 0, Shepperd's method):
+    theta = 2 atan2(|v|, w), precise at 0 and at pi; at pi either sign of u is returned.
+    """
+    w, x, y, z = _quat(R)
+    s = math.hypot(x, y, z)
+    if s == 0.0:
+        return np.zeros(3)
+    k = 2.0 * math.atan2(s, w) / s
+    return np.array((k * x, k * y, k * z))
+
+
+def rotation_exp(v: ArrayLike) -> Array:
+    """Rotation matrix of the rotation vector v = theta u (Rodrigues' formula, exp [v]x),
+    through the quaternion [cos(theta/2), sin(theta/2) / theta v]; v = 0 gives I."""
+    x, y, z = _floats(v)
+    theta = math.hypot(x, y, z)
+    half = 0.5 * theta
+    s = math.sin(half) / theta if theta > 0.0 else 0.5
+    return _matrix(math.cos(half), s * x, s * y, s * z)

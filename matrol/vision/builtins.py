@@ -137,7 +137,7 @@ class ServoConfig:
             # z points down into the cube by `incline` (marker y is up on a side face).
             # The top face: about the grasp's tool y (the fingers' closing axis) through
             # the centre, tool z leaning toward -tool x, as on a side face.
-            from matrol.vision.servo import rotation_exp
+            from matrol.motion.rotations import rotation_exp
 
             axis = G[:3, 1] if self.face == "top" else np.array([1.0, 0.0, 0.0])
             turn = np.eye(4)
@@ -151,9 +151,9 @@ class ServoConfig:
         """The servo's goal: the TCP pose in the marker frame, standoff back from the grasp
         (or, when T_d is set, the pose T_d implies through `mount`)."""
         if self.T_d is not None and mount is not None:
-            from matrol.vision.servo import inverse
+            from matrol.motion.pose import transform_inverse
 
-            return inverse(np.asarray(self.T_d, float)) @ inverse(mount)
+            return transform_inverse(np.asarray(self.T_d, float)) @ transform_inverse(mount)
         back = np.eye(4)
         back[2, 3] = -self.standoff
         return self.grasp_in_marker() @ back

@@ -57,7 +57,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from matrol.motion.rotations import matrix_angle
+
 Array = NDArray[np.float64]
+
+# Until matrol/vision/session.py imports matrix_angle from matrol.motion.rotations.
+rotation_angle = matrix_angle
 
 AMBIGUITY_RATIO = 1.5
 """The worse IPPE solution is rejected outright when its RMS reprojection error exceeds
@@ -219,12 +224,6 @@ def square_object_points(side: float) -> Array:
     return np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]])
 
 
-def rotation_angle(Ra: Array, Rb: Array) -> float:
-    """Angle of Ra^T Rb, rad."""
-    c = 0.5 * (float(np.trace(Ra.T @ Rb)) - 1.0)
-    return math.acos(min(1.0, max(-1.0, c)))
-
-
 Prior = Callable[[Array], float] | Array | None
 """What resolves the ambiguity: a rotation to be near, or a cost of a rotation (lower is
 more plausible), or nothing (then the smaller reprojection error wins)."""
@@ -246,7 +245,7 @@ def _prior_cost(prior: Prior) -> Callable[[Array], float] | None:
     if prior is None or callable(prior):
         return prior
     R_prior = np.asarray(prior, dtype=float)
-    return lambda R: rotation_angle(R_prior, R)
+    return lambda R: matrix_angle(R_prior, R)
 
 
 def choose_solution(

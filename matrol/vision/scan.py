@@ -63,11 +63,11 @@ from itertools import permutations, product
 import numpy as np
 from numpy.typing import NDArray
 
+from matrol.motion.rotations import matrix_angle
 from matrol.vision.detect import (
     MarkerDetector,
     polygon_area,
     refine_edges,
-    rotation_angle,
     table_face_cost,
 )
 
@@ -247,7 +247,7 @@ def _agreeing(group: list[_Sighting]) -> list[_FacePose]:
     for a, b in pairs:
         for i, A in enumerate(group[a].options):
             for j, B in enumerate(group[b].options):
-                angle[a, i, b, j] = rotation_angle(A.R, _symmetric(A.R, B.R))
+                angle[a, i, b, j] = matrix_angle(A.R, _symmetric(A.R, B.R))
     best = min(
         product(*(range(len(s.options)) for s in group)),
         key=lambda ch: (sum(angle[a, ch[a], b, ch[b]] for a, b in pairs), sum(ch)),

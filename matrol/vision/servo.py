@@ -54,53 +54,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from matrol.motion.pose import transform_inverse
+from matrol.motion.rotations import rotation_angle, rotation_exp, rotation_log
+
 Array = NDArray[np.float64]
 
-
-def _vee_half(R: Array) -> Array:
-    """(R - R^T)^vee / 2 = sin(angle) axis."""
-    return 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-
-
-def rotation_angle(R: Array) -> float:
-    """The rotation angle of R, rad, in [0, pi]: atan2(sin, cos), accurate at 0 too
-    (acos of the trace loses every angle below 1e-8)."""
-    c = 0.5 * (float(R[0, 0] + R[1, 1] + R[2, 2]) - 1.0)
-    return math.atan2(float(np.linalg.norm(_vee_half(R))), c)
-
-
-def rotation_log(R: Array) -> Array:
-    """Rotation vector (axis times angle) of R, robust near 0 and pi."""
-    v = _vee_half(R)
-    sin = float(np.linalg.norm(v))
-    angle = rotation_angle(R)
-    if angle > math.pi - 1e-6:
-        # Near pi the antisymmetric part vanishes: take the axis from R + I.
-        M = R + np.eye(3)
-        col = M[:, int(np.argmax(np.diag(M)))]
-        return angle * col / np.linalg.norm(col)
-    if sin < 1e-300:
-        return np.zeros(3)
-    return (angle / sin) * v
-
-
-def rotation_exp(w: Array) -> Array:
-    """Rodrigues: the rotation matrix of rotation vector w."""
-    angle = float(np.linalg.norm(w))
-    if angle < 1e-12:
-        return np.eye(3)
-    k = w / angle
-    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
-
-
-def inverse(T: Array) -> Array:
-    """Inverse of a rigid transform."""
-    R = T[:3, :3]
-    out = np.eye(4)
-    out[:3, :3] = R.T
-    out[:3, 3] = -(R.T @ T[:3, 3])
-    return out
+# Until matrol/vision/session.py, synthetic.py, tests/vision/test_scan.py and
+# benchmarks/bench_servo.py import it from matrol.motion.pose.
+inverse = transform_inverse
 
 
 def fraction(E: Array, s: float) -> Array:
@@ -112,14 +73,15 @@ def fraction(E: Array, s: float) -> Array:
 
 
 def pose_errors(E: Array) -> tuple[float, float]:
-    """(|translation| m, rotation angle rad) of a relative transform."""
-    return float(np.linalg.norm(E[:3, 3])), rotation_angle(E[:3, :3])
+    """(|p_E| m, angle(R_E) rad) of a relative transform E."""
+    x, y, z = E[:3, 3].tolist()
+    return math.hypot(x, y, z), rotation_angle(E[:3, :3])
 
 
 def desired_marker_in_camera(grip_in_marker: Array, mount: Array) -> Array:
     """T_d from the wanted TCP pose in the marker frame and the camera mount:
     camera in marker = G T_m, so T_d = (G T_m)^-1."""
-    return inverse(grip_in_marker @ mount)
+    return transform_inverse(grip_in_marker @ mount)
 
 
 @dataclass
@@ -160,8 +122,8 @@ class PBVS:
     def __init__(self, T_d: Array, mount: Array, gain: float, rate: float) -> None:
         self.T_d = np.asarray(T_d, dtype=float)
         self.mount = np.asarray(mount, dtype=float)
-        self._mount_inv = inverse(self.mount)
-        self._T_d_inv = inverse(self.T_d)
+        self._mount_inv = transform_inverse(self.mount)
+        self._T_d_inv = transform_inverse(self.T_d)
         if not 0.0 < gain <= 1.0:
             raise ValueError(f"the servo gain K_g must be in (0, 1], got {gain}")
         self.gain = float(gain)
@@ -183,7 +145,7 @@ class PBVS:
         ex, ey = pose_errors(E)
         goal = T_r @ E
         # T_ref^-1 D, the reference's remaining move, in the reference's frame.
-        rel = inverse(T_ref) @ goal
+        rel = transform_inverse(T_ref) @ goal
         d_trans, d_rot = pose_errors(rel)
         s = self.gain
         trans, rot = s * d_trans, s * d_rot

@@ -62,15 +62,15 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from matrol.motion.pose import transform_inverse
+from matrol.motion.rotations import matrix_angle
 from matrol.vision.detect import (
     CameraIntrinsics,
     MarkerDetector,
     refine_edges,
-    rotation_angle,
     square_object_points,
     table_face_cost,
 )
-from matrol.vision.servo import inverse as _inverse
 
 Array = NDArray[np.float64]
 
@@ -339,7 +339,7 @@ class Tracker:
         up = R_cam.T @ _UP  # world up in the camera frame
         predicted = None
         if self._face is not None:
-            predicted = _inverse(T_cam) @ self._face.T_world
+            predicted = transform_inverse(T_cam) @ self._face.T_world
         detections = self._detect(gray, predicted)
         m = Measurement(k, now, T_r, False, faces=len(detections))
         if not detections:
@@ -434,7 +434,7 @@ class Tracker:
         i = int(np.argmin(angle))
         if predicted is not None:
             R_pred = predicted[:3, :3]
-            j = min(range(4), key=lambda j: rotation_angle(turned[j], R_pred))
+            j = min(range(4), key=lambda j: matrix_angle(turned[j], R_pred))
             if angle[j] <= angle[i] + HYSTERESIS_RAD:
                 i = j
         return turned[i]
@@ -493,4 +493,4 @@ def _upright(R: Array, up: Array) -> Array:
 def _quarter_turn_distance(R: Array, R_ref: Array) -> float:
     """Rotation angle from R_ref to R, minimised over R's in-plane quarter turns (a square
     marker's pose is defined up to them before `_upright` fixes one)."""
-    return min(rotation_angle(R @ Q, R_ref) for Q in _QUARTER)
+    return min(matrix_angle(R @ Q, R_ref) for Q in _QUARTER)

@@ -22,6 +22,7 @@ from matrol.motion.pose import (
     pose_to_frame,
     pose_to_matrix,
     quat_norm_error,
+    transform_inverse,
 )
 from matrol.motion.rotations import quat_normalize, rpy_to_matrix
 
@@ -93,6 +94,8 @@ def test_compose_and_inverse_are_matrix_algebra(a, b):
     Ta, Tb = pose_to_matrix(a), pose_to_matrix(b)
     assert np.allclose(pose_to_matrix(pose_compose(a, b)), Ta @ Tb)
     assert np.allclose(pose_to_matrix(pose_inverse(a)), np.linalg.inv(Ta))
+    assert np.allclose(transform_inverse(Ta), np.linalg.inv(Ta), atol=1e-12)
+    assert np.allclose(transform_inverse(Ta) @ Ta, np.eye(4), atol=1e-12)
     assert np.allclose(pose_compose(a, pose_inverse(a)), [0, 0, 0, 1, 0, 0, 0], atol=1e-12)
 
 

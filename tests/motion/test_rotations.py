@@ -8,6 +8,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from matrol.motion.rotations import (
+    matrix_angle,
     matrix_to_quat,
     matrix_to_rpy,
     matrix_to_zyz,
@@ -19,6 +20,8 @@ from matrol.motion.rotations import (
     quat_normalize,
     quat_to_axis_angle,
     quat_to_matrix,
+    rotation_angle,
+    rotation_exp,
     rotation_log,
     rpy_to_matrix,
     rpy_to_quat,
@@ -182,3 +185,130 @@ def test_slerp_nearly_equal_uses_nlerp():
     out = slerp(q0, q1, 0.5)
     assert np.all(np.isfinite(out)) and np.isclose(np.linalg.norm(out), 1.0)
     assert quat_angle(out, q0) < 1e-8
+
+
+# ---- rotation matrices: angle, log and exp ----------------------------------------------
+
+SMALL_ANGLES = np.logspace(-15, -1, 15)
+
+
+def _random_rotations(n: int, seed: int = 0) -> list[np.ndarray]:
+    """n rotation matrices uniform on SO(3) (normalised Gaussian quaternions)."""
+    rng = np.random.default_rng(seed)
+    return [quat_to_matrix(q / np.linalg.norm(q)) for q in rng.normal(size=(n, 4))]
+
+
+def _unit(rng: np.random.Generator) -> np.ndarray:
+    u = rng.normal(size=3)
+    return u / np.linalg.norm(u)
+
+
+def test_small_angles_keep_full_relative_precision():
+    """An angle from atan2(sin, cos) is good to a few ulps of itself at any size; acos of
+    the trace returned 0 below 1.5e-8 rad and was off by up to 4e-8 rad near 0."""
+    rng = np.random.default_rng(1)
+    for theta in SMALL_ANGLES:
+        u = _unit(rng)
+        q = quat_from_axis_angle(u, theta)
+        R = quat_to_matrix(q)
+        assert abs(rotation_angle(R) - theta) <= 1e-12 * theta
+        assert abs(rotation_angle(rotation_exp(theta * u)) - theta) <= 1e-12 * theta
+        assert abs(np.linalg.norm(rotation_log(R)) - theta) <= 1e-12 * theta
+        assert abs(quat_angle(q, [1.0, 0.0, 0.0, 0.0]) - theta) <= 1e-12 * theta
+        # Between two orientations the product rounds each entry to eps of 1, so the
+        # bound is absolute: a few ulps of 1 (acos: 4e-8 rad).
+        Ra = quat_to_matrix(quat_normalize(rng.normal(size=4)))
+        assert abs(matrix_angle(Ra, Ra @ R) - theta) <= 1e-14
+        assert abs(matrix_angle(Ra @ R, Ra) - theta) <= 1e-14
+    I3 = np.eye(3)
+    assert rotation_angle(I3) == 0.0 and matrix_angle(I3, I3) == 0.0
+    assert np.array_equal(rotation_log(I3), np.zeros(3))
+    assert np.array_equal(rotation_exp(np.zeros(3)), I3)
+
+
+def test_angles_near_a_half_turn():
+    rng = np.random.default_rng(2)
+    for d in (1e-3, 1e-6, 1e-9, 0.0):
+        u = _unit(rng)
+        R = rotation_exp((math.pi - d) * u)
+        assert abs(rotation_angle(R) - (math.pi - d)) <= 1e-12
+        log = rotation_log(R)
+        assert abs(np.linalg.norm(log) - (math.pi - d)) <= 1e-12
+        assert np.allclose(rotation_exp(log), R, atol=1e-12)
+
+
+def test_angle_between_orientations_agrees_everywhere():
+    Rs = _random_rotations(200, seed=3)
+    for Ra, Rb in zip(Rs[::2], Rs[1::2], strict=True):
+        angle = matrix_angle(Ra, Rb)
+        assert 0.0 <= angle <= math.pi
+        assert abs(angle - rotation_angle(Ra.T @ Rb)) <= 1e-13
+        assert abs(angle - rotation_angle(Rb @ Ra.T)) <= 1e-13
+        assert abs(angle - quat_angle(matrix_to_quat(Ra), matrix_to_quat(Rb))) <= 1e-13
+    assert matrix_angle(Rs[0], Rs[0]) == pytest.approx(0.0, abs=1e-15)
+
+
+@given(st.tuples(component, component, component).map(np.array))
+def test_exp_and_log_are_inverse(w):
+    v = 3.0 * w  # |v| up to 5.2 rad: beyond pi, log gives the equivalent short rotation
+    R = rotation_exp(v)
+    assert np.allclose(R.T @ R, np.eye(3), atol=1e-14)
+    assert np.isclose(np.linalg.det(R), 1.0)
+    assert np.allclose(rotation_exp(rotation_log(R)), R, atol=1e-12)
+    if np.linalg.norm(v) < math.pi - 1e-6:
+        assert np.allclose(rotation_log(R), v, atol=1e-12)
+
+
+# The SO(3) helpers that vision/servo.py and vision/detect.py had before motion.rotations
+# became the one module, kept here as the reference the old call sites must still match.
+
+
+def _old_servo_vee_half(R):
+    return 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+
+
+def _old_servo_angle(R):
+    c = 0.5 * (float(R[0, 0] + R[1, 1] + R[2, 2]) - 1.0)
+    return math.atan2(float(np.linalg.norm(_old_servo_vee_half(R))), c)
+
+
+def _old_servo_log(R):
+    v = _old_servo_vee_half(R)
+    sin = float(np.linalg.norm(v))
+    angle = _old_servo_angle(R)
+    if angle > math.pi - 1e-6:
+        M = R + np.eye(3)
+        col = M[:, int(np.argmax(np.diag(M)))]
+        return angle * col / np.linalg.norm(col)
+    if sin < 1e-300:
+        return np.zeros(3)
+    return (angle / sin) * v
+
+
+def _old_servo_exp(w):
+    angle = float(np.linalg.norm(w))
+    if angle < 1e-12:
+        return np.eye(3)
+    k = w / angle
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
+
+
+def _old_detect_angle(Ra, Rb):
+    c = 0.5 * (float(np.trace(Ra.T @ Rb)) - 1.0)
+    return math.acos(min(1.0, max(-1.0, c)))
+
+
+def test_old_call_sites_give_the_same_results():
+    """servo's rotation_angle/log/exp and detect's rotation_angle(Ra, Rb), replaced by
+    rotation_angle, rotation_log, rotation_exp and matrix_angle, within 1e-9 on random
+    rotations (the old acos is itself only good to ~1e-8 near 0, which random rotations
+    avoid)."""
+    rng = np.random.default_rng(4)
+    Rs = _random_rotations(1000, seed=5)
+    for Ra, Rb in zip(Rs[::2], Rs[1::2], strict=True):
+        assert abs(rotation_angle(Ra) - _old_servo_angle(Ra)) <= 1e-9
+        assert np.allclose(rotation_log(Ra), _old_servo_log(Ra), rtol=0.0, atol=1e-9)
+        assert abs(matrix_angle(Ra, Rb) - _old_detect_angle(Ra, Rb)) <= 1e-9
+        w = rng.uniform(-2.0, 2.0, size=3)
+        assert np.allclose(rotation_exp(w), _old_servo_exp(w), rtol=0.0, atol=1e-9)

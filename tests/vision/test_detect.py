@@ -9,15 +9,14 @@ import numpy as np
 import pytest
 from vision_harness import INTRINSICS, cube_pose
 
+from matrol.motion.rotations import matrix_angle, rotation_exp
 from matrol.robots import markers
 from matrol.vision.detect import (
     MarkerDetector,
     choose_solution,
     refine_edges,
-    rotation_angle,
     square_object_points,
 )
-from matrol.vision.servo import rotation_exp
 from matrol.vision.synthetic import cube_faces, render_faces
 
 SIDE = 0.0375
@@ -62,7 +61,7 @@ def test_pose_of_a_clean_marker(detector, tilt_deg, t, max_deg):
     p = detector.pose(7, corners, R)
     assert p is not None
     assert np.linalg.norm(p.t - t) < 0.003 * t[2]  # 0.6 mm at the goal view
-    assert math.degrees(rotation_angle(p.R, R)) < max_deg
+    assert math.degrees(matrix_angle(p.R, R)) < max_deg
 
 
 def test_refine_edges_is_unbiased_on_an_area_sampled_square():
@@ -148,13 +147,13 @@ def test_side_and_top_faces_of_a_cube_are_both_detected(detector):
     15 deg down) the top face shows 31 px tall above the 85 px side face."""
     from vision_harness import MOUNT
 
+    from matrol.motion.pose import transform_inverse
     from matrol.vision.builtins import ServoConfig
-    from matrol.vision.servo import inverse
 
     cube = cube_pose(-0.65, 0.05, 0.3)
     tcp = cube @ markers.marker_in_cube("+x", 0.05) @ ServoConfig().grip_in_marker()
     faces = cube_faces(cube, 0, 0.05)
-    T_cam_inv = inverse(tcp @ MOUNT)
+    T_cam_inv = transform_inverse(tcp @ MOUNT)
     img = render_faces(INTRINSICS, [(T_cam_inv @ T, tex, s) for T, tex, s in faces])
     heights = sorted(np.ptp(c[:, 1]) for i, c in detector.detect_list(img) if i == 0)
     assert len(heights) == 2

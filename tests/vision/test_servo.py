@@ -10,16 +10,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from vision_harness import MOUNT
 
+from matrol.motion.pose import transform_inverse as inverse
+from matrol.motion.rotations import rotation_exp, rotation_log
 from matrol.vision.builtins import ServoConfig
 from matrol.vision.servo import (
     PBVS,
     ServoLimits,
     desired_marker_in_camera,
     fraction,
-    inverse,
     pose_errors,
-    rotation_exp,
-    rotation_log,
 )
 
 FAST = ServoLimits(v=1e3, w=1e3, a=1e6, alpha=1e6)  # no rate limit

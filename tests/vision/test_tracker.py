@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from vision_harness import INTRINSICS, MOUNT, cube_pose
 
-from matrol.motion.pose import matrix_to_pose, pose_to_matrix
+from matrol.motion.pose import matrix_to_pose, pose_to_matrix, transform_inverse
+from matrol.motion.rotations import matrix_angle
 from matrol.robots import markers
 from matrol.vision.builtins import ServoConfig
-from matrol.vision.detect import MarkerDetector, rotation_angle
-from matrol.vision.servo import inverse
+from matrol.vision.detect import MarkerDetector
 from matrol.vision.synthetic import SyntheticCamera, cube_faces
 from matrol.vision.tracker import CameraNoise, Tracker
 
@@ -118,8 +118,9 @@ def test_orientation_does_not_chatter_at_the_goal_view():
     cube = cube_pose(-0.62, 0.05, 0.2)
     tcp = _goal_tcp(cube)
     tr, ms = _view(cube, tcp, noise=1.0, frames=40)
-    truth = inverse(pose_to_matrix(tcp) @ MOUNT) @ cube @ markers.marker_in_cube("+x", 0.05)
-    errors = [math.degrees(rotation_angle(m.T_c[:3, :3], truth[:3, :3])) for m in ms if m.seen]
+    marker = cube @ markers.marker_in_cube("+x", 0.05)
+    truth = transform_inverse(pose_to_matrix(tcp) @ MOUNT) @ marker
+    errors = [math.degrees(matrix_angle(m.T_c[:3, :3], truth[:3, :3])) for m in ms if m.seen]
     assert len(errors) == 40
     assert max(errors) < 0.6
     assert all(m.refined for m in ms)
