@@ -14,8 +14,8 @@ camera noise on, errors from ground truth (matrol.vision.session):
    (at 0.5 m/s and 1 m/s^2, 0.4 m takes at least 1.3 s), reported separately.
 
 A scene succeeds when both episodes reach 5 mm / 6 deg and the near episode settles
-within 1 mm / 1 deg. The last line is the JSON summary; the headline keys are the near
-episode's.
+within 1 mm / 1 deg (matrol.outcomes: servo_reached, servo_steady). The last line is the
+JSON summary; the headline keys are the near episode's.
 """
 
 from __future__ import annotations
@@ -81,16 +81,9 @@ def offset(seed: int, dist: float = 0.05, angle: float = math.radians(10.0)) -> 
             return off
 
 
-def steady(ep, last: float = 1.0) -> tuple[float, float] | tuple[None, None]:
-    t = np.array(ep.t)
-    if t.size == 0:
-        return None, None
-    sel = t >= ep.t_end - last
-    return float(np.median(np.array(ep.pos_err)[sel])), float(np.median(np.array(ep.ori_err)[sel]))
-
-
 def run_scene(seed: int, noise: float) -> dict:
     from matrol.language.parser import parse
+    from matrol.outcomes import servo_steady
     from matrol.robots import create_backend
     from matrol.runtime.runner import Run, RunOptions
 
@@ -106,9 +99,9 @@ def run_scene(seed: int, noise: float) -> dict:
     out = {"seed": seed, "status": status, "error": run.error.message if run.error else None,
            "wall_s": wall, "sim_s": backend.time, **run.vision.camera_stats()}  # fmt: skip
     for name, ep in zip(("frame1", "near"), eps, strict=False):
-        s = ep.summary()
-        p, o = steady(ep)
-        out[name] = {**s, "steady_pos_err_m": p, "steady_ori_err_rad": o}
+        steady = servo_steady(ep)  # the last second's medians
+        out[name] = {**ep.summary(), "steady_pos_err_m": steady.pos_err_m,
+                     "steady_ori_err_rad": steady.ori_err_rad}  # fmt: skip
     return out
 
 
@@ -118,6 +111,8 @@ def _stat(values, q):
 
 
 def main(argv: list[str] | None = None) -> int:
+    from matrol.outcomes import ServoSteady, servo_reached
+
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenes", type=int, default=20)
     ap.add_argument("--first-seed", type=int, default=0)
@@ -133,13 +128,9 @@ def main(argv: list[str] | None = None) -> int:
         return [r.get(name, {}).get(key) for r in rows]
 
     def ok(r):
-        f, n = r.get("frame1", {}), r.get("near", {})
-        return (
-            f.get("t_5mm_6deg") is not None
-            and n.get("t_5mm_6deg") is not None
-            and (n.get("steady_pos_err_m") or 1.0) < 1e-3
-            and (n.get("steady_ori_err_rad") or 1.0) < math.radians(1.0)
-        )
+        f, n = r.get("frame1"), r.get("near", {})
+        steady = ServoSteady(n.get("steady_pos_err_m"), n.get("steady_ori_err_rad"))
+        return servo_reached(f) and servo_reached(n) and steady.ok
 
     def mm(x):
         return None if x is None else 1e3 * x
