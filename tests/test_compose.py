@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import os
 
-import bench_compose  # the benchmark's own scoring, one definition (pytest's pythonpath)
+import bench_compose  # the benchmark's words and cubes (pytest's pythonpath)
 import numpy as np
 import pytest
 
 from matrol import resources
 from matrol.language.lint import lint_source
 from matrol.language.loader import load_program
+from matrol.outcomes import word_row
 
 PROGRAM = resources.data_dir("programs") / "compose_word.mrl"
 SEEDS = range(int(os.environ.get("MATROL_SEEDS", "3")))
@@ -60,7 +61,5 @@ def test_the_word_is_composed(seed):
     cubes = bench_compose.scene_letters(word, seed)
     run, _ = _run(word, cubes, seed)
     assert run.status == "ok", run.error
-    errors, _ = bench_compose.slot_errors(word, run.report()["objects"])
-    for pos_err, yaw_err, tilt in errors:
-        assert pos_err < bench_compose.POS_TOL
-        assert yaw_err < bench_compose.YAW_TOL_DEG and tilt < bench_compose.UPRIGHT_TOL_DEG
+    row = word_row(word, run.report()["objects"])
+    assert row.ok, row.why
