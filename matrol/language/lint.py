@@ -554,25 +554,11 @@ def _scalar(value: Value | None) -> float | None:
 
 
 def _to_frame(value: Value) -> np.ndarray | None:
+    """The frame FRAME would store for a folded value (matrol.motion.pose.as_frame), or None."""
     try:
-        return as_frame(_frame_value(value))
+        return as_frame(value)
     except ValueError:
         return None
-
-
-def _pose_or_raise(value: Value) -> np.ndarray:
-    """The tool pose a folded frame value stands for (ValueError when it is none)."""
-    return frame_to_pose(_frame_value(value))
-
-
-def _frame_value(value: Value) -> np.ndarray:
-    v = _vector(value, 7)
-    if v is not None:
-        return v
-    if isinstance(value, np.ndarray) and value.shape in ((4, 4), (3, 4)):
-        return value
-    size = value.size if isinstance(value, np.ndarray) else 1
-    raise ValueError(f"a pose is [x y z qw qx qy qz] or a 4x4 matrix, not {size} value(s)")
 
 
 def _pose_targets(flow: _Flow) -> list[tuple[ast.Expr, ast.Expr | None]]:
@@ -671,7 +657,7 @@ def _check_pose(target: ast.Expr, folder: _Folder, diags: list[Diagnostic]) -> n
     if value is None:
         return None
     try:
-        return _pose_or_raise(value)
+        return frame_to_pose(value)
     except ValueError as exc:
         diags.append(error("E110", "malformed pose", target.span, str(exc)))
         return None

@@ -30,6 +30,7 @@ the one crossing. A 4x4 matrix means the same thing on both sides.
 from __future__ import annotations
 
 import math
+import numbers
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -92,22 +93,48 @@ def matrix_to_pose(T: ArrayLike, tol: float = ROTATION_TOL) -> Array:
     return _pose(T[:3, 3], matrix_to_quat(R))
 
 
+def _pose_array(value: object) -> Array:
+    """`value` as a float64 7-vector or 4x4/3x4 matrix: the one reading of a program's
+    pose value. A single row or column is a vector (MatRoL does not tell them apart), so
+    a 1x7 or 7x1 array is a 7-vector. Raises ValueError, saying what it got, otherwise."""
+    if isinstance(value, (str, bytes)):
+        got = "a string"
+    else:
+        try:
+            v = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            got = type(value).__name__
+        else:
+            if v.ndim == 2 and 1 in v.shape:
+                v = v.reshape(-1)
+            if v.shape in ((7,), (4, 4), (3, 4)):
+                return v
+            if v.ndim:
+                got = f"shape {v.shape}"
+            elif isinstance(value, (numbers.Real, np.ndarray)):
+                got = f"the number {v.item():g}"
+            else:
+                got = type(value).__name__  # None reads as nan
+    raise ValueError(f"a pose is [x y z qw qx qy qz] or a 4x4/3x4 matrix, got {got}")
+
+
+def _normalized(v: Array) -> Array:
+    """A copy of the 7-vector v with its quaternion normalised (sign kept)."""
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"pose has non-finite entries: {v}")
+    out = v.copy()
+    out[3:] = quat_normalize(v[3:])
+    return out
+
+
 def as_pose(value: ArrayLike) -> Array:
     """A pose from a 7-vector (quaternion normalised, sign kept), a 4x4 or a 3x4 matrix.
 
     Always returns a new float64 array. Raises ValueError for any other shape, non-finite
     entries, a zero quaternion or an improper rotation matrix.
     """
-    v = np.asarray(value, dtype=float)
-    if v.shape in ((4, 4), (3, 4)):
-        return matrix_to_pose(v)
-    if v.shape != (7,):
-        raise ValueError(f"a pose is [x y z qw qx qy qz] or a 4x4/3x4 matrix, got shape {v.shape}")
-    if not np.all(np.isfinite(v)):
-        raise ValueError(f"pose has non-finite entries: {v}")
-    out = v.copy()
-    out[3:] = quat_normalize(v[3:])
-    return out
+    v = _pose_array(value)
+    return matrix_to_pose(v) if v.ndim == 2 else _normalized(v)
 
 
 def pose_compose(a: ArrayLike, b: ArrayLike) -> Array:
@@ -177,15 +204,18 @@ def quat_norm_error(pose: ArrayLike) -> float:
     return abs(math.sqrt(float(q @ q)) - 1.0)
 
 
-def frame_to_pose(value: ArrayLike) -> Array:
-    """The tool pose a MatRoL frame value stands for: a 7-vector [p q] becomes
-    [p conj(q)] (q normalised, its sign kept), a 4x4 or 3x4 matrix is read as it is.
+def frame_to_pose(value: object) -> Array:
+    """The tool pose a MatRoL frame value stands for: a 7-vector [p q] (or a 1x7 or 7x1
+    array) becomes [p conj(q)] (q normalised, its sign kept), a 4x4 or 3x4 matrix is read
+    as it is. Every program value in pose position (MOVE and APPRO targets, frame2T,
+    `F + d`, lint's reach check, `FRAME cube_X`) comes in here or through `as_frame`.
 
-    Raises ValueError as `as_pose` does."""
-    v = np.asarray(value, dtype=float)
-    pose = as_pose(v)
-    if v.shape == (7,):
-        pose[4:] = -pose[4:]
+    Raises ValueError as `as_pose` does, for a string or any other value too."""
+    v = _pose_array(value)
+    if v.ndim == 2:
+        return matrix_to_pose(v)
+    pose = _normalized(v)
+    pose[4:] = -pose[4:]
     return pose
 
 
@@ -197,13 +227,12 @@ def pose_to_frame(pose: ArrayLike) -> Array:
     return _pose(pose[:3], q)
 
 
-def as_frame(value: ArrayLike) -> Array:
-    """A frame value as FRAME stores it: a 7-vector normalised (sign kept), a matrix
-    converted to [x y z qw qx qy qz]."""
-    v = np.asarray(value, dtype=float)
-    if v.shape in ((4, 4), (3, 4)):
-        return pose_to_frame(matrix_to_pose(v))
-    return as_pose(v)
+def as_frame(value: object) -> Array:
+    """A program value as FRAME stores it, the one conversion of a value to a frame: a
+    7-vector (or 1x7, 7x1) normalised (sign kept), a 4x4 or 3x4 matrix converted to
+    [x y z qw qx qy qz]. Raises ValueError as `frame_to_pose` does."""
+    v = _pose_array(value)
+    return pose_to_frame(matrix_to_pose(v)) if v.ndim == 2 else _normalized(v)
 
 
 def offset_frame(frame: ArrayLike, d: ArrayLike) -> Array:

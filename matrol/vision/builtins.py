@@ -171,16 +171,15 @@ class ServoConfig:
 
 
 def _transform(value, what: str) -> Array | None:
+    """vsm_config's grip or T_d as a 4x4 transform, from a frame value or a matrix."""
     if value is None:
         return None
-    T = np.asarray(value, dtype=float)
-    if T.shape == (7,):  # a MatRoL frame value
-        from matrol.motion.pose import frame_to_pose, pose_to_matrix
+    from matrol.motion.pose import frame_to_pose, pose_to_matrix
 
-        return pose_to_matrix(frame_to_pose(T))
-    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-        raise ValueError(f"vsm_config: {what} is a 4x4 transform or a 7-vector frame")
-    return T
+    try:
+        return pose_to_matrix(frame_to_pose(value))
+    except ValueError as exc:
+        raise ValueError(f"vsm_config: {what}: {exc}") from None
 
 
 class _Servo:

@@ -170,6 +170,37 @@ def test_a_frame_keeps_its_written_sign_and_is_normalised():
     assert np.allclose(frame_to_pose(frame)[3:], [-math.sqrt(0.5), 0.0, -math.sqrt(0.5), 0.0])
 
 
+def test_a_row_or_column_of_seven_is_a_frame():
+    """The one conversion of a program value: a 1x7 or 7x1 array (an escape's numpy value,
+    lint's folded constant) reads as the 7-vector, on both sides of the crossing."""
+    v = np.array([0.1, 0.2, 0.3, 2.0, 0.0, 2.0, 0.0])
+    for shaped in (v.reshape(1, 7), v.reshape(7, 1), v.tolist()):
+        assert np.array_equal(as_frame(shaped), as_frame(v))
+        assert np.array_equal(frame_to_pose(shaped), frame_to_pose(v))
+        assert np.array_equal(as_pose(shaped), as_pose(v))
+    src = v.reshape(7, 1)
+    as_frame(src)[0] = 9.0
+    assert src[0, 0] == 0.1  # a new array, never a view
+
+
+@pytest.mark.parametrize(
+    "bad, got",
+    [
+        ("cube A", "a string"),
+        (1.5, "the number 1.5"),
+        ([1.0, 2.0, 3.0], "shape (3,)"),
+        (np.ones((1, 3)), "shape (3,)"),  # a row is a vector, as MatRoL reads it
+        (np.ones((7, 2)), "shape (7, 2)"),
+        (None, "NoneType"),
+    ],
+)
+def test_a_value_that_is_no_frame_says_what_it_got(bad, got):
+    for convert in (as_frame, frame_to_pose, as_pose):
+        with pytest.raises(ValueError) as exc:
+            convert(bad)
+        assert str(exc.value) == f"a pose is [x y z qw qx qy qz] or a 4x4/3x4 matrix, got {got}"
+
+
 @given(poses, st.lists(num, min_size=6, max_size=6))
 def test_a_frame_offset_is_the_pose_offset(p, d):
     frame = pose_to_frame(p)

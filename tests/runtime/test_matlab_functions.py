@@ -36,3 +36,22 @@ def test_matlab_in_expressions_python_in_escapes() -> None:
     assert isinstance(ns["a"], float) and isinstance(ns["d"], int)
     np.testing.assert_array_equal(ns["b"], [4, 5])
     assert ns["g"] == 7 and ns["h"] == 2  # Python: round half to even
+
+
+def test_frame_builtins_read_a_value_as_every_pose_position_does() -> None:
+    """frame2T and rpy go through matrol.motion.pose's one conversion: a 7x1 or 1x7 array
+    (from an escape) is the frame, and a value that is no frame is named in the error."""
+    src = (
+        "! col = np.array([[0.5], [0.0], [0.8], [0.7071], [0.0], [0.7071], [0.0]])\n"
+        "T = frame2T([0.5 0 0.8 0.7071 0 0.7071 0])\nTc = frame2T(col)\nTr = frame2T(col')\n"
+        "a = rpy(col)\nb = rpy([0.5 0 0.8 0.7071 0 0.7071 0])\n"
+    )
+    run = Run(parse(src, "m.mrl"), create_backend("kinematic"))
+    assert run.execute() == "ok", run.error
+    ns = run.namespace
+    np.testing.assert_array_equal(ns["Tc"], ns["T"])
+    np.testing.assert_array_equal(ns["Tr"], ns["T"])
+    np.testing.assert_array_equal(ns["a"], ns["b"])
+    run = Run(parse("T = frame2T('one')\n", "m.mrl"), create_backend("kinematic"))
+    assert run.execute() == "error"
+    assert run.error.message.endswith("a 4x4/3x4 matrix, got a string")
