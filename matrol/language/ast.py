@@ -305,6 +305,18 @@ class Program:
     path: str
     source: str
     body: list[Stmt] = field(default_factory=list)
+    sources: dict[str, str] = field(default_factory=dict)
+    """The text of every file the body's spans name, by span path: the program's own and
+    its INCLUDEd files' (matrol.language.loader), so that a diagnostic, a trace line or a
+    caption shows a statement's own file and text without reading the disk again."""
+
+    def line_text(self, span: Span) -> str:
+        """The stripped source line a span starts on, in its own file ("" if unknown)."""
+        text = self.sources.get(span.path, self.source if span.path == self.path else None)
+        if text is None or span.line < 1:
+            return ""
+        lines = text.split("\n")  # as the lexer counts lines
+        return lines[span.line - 1].strip() if span.line <= len(lines) else ""
 
 
 def walk_statements(body: list[Stmt]):

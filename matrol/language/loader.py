@@ -9,6 +9,7 @@ ends include cycles.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 from matrol import resources
@@ -29,32 +30,64 @@ def read_source(path: str | Path) -> str:
         ) from None
 
 
-def load_program(path: str | Path, source: str | None = None) -> ast.Program:
-    """Parse `path` (or `source` under that name) and splice in what it INCLUDEs."""
+def load_program(
+    path: str | Path, source: str | None = None, files: Mapping[str, str] | None = None
+) -> ast.Program:
+    """Parse `path` (or `source` under that name) and splice in what it INCLUDEs.
+
+    An included file is named, in its spans and in `Program.sources`, by its display
+    path: next to the including file as that file's path joined with the name
+    (`programs/helpers.mrl`), from the stdlib as `stdlib/NAME`, never by an absolute
+    path into an installation. `files` holds texts by display path (a self-contained
+    RunSpec carries them to a machine without the files); they are looked up before
+    the disk."""
     path = str(path)
     text = read_source(path) if source is None else source
     program = parse(text, path)
+    program.sources[path] = text
     included: list[ast.Stmt] = []
-    _include(program, Path(path), {Path(path).resolve()}, included)
+    seen = {str(Path(path).resolve())}
+    _include(program, path, Path(path).parent, seen, included, program.sources, files or {})
     if included:
         end = ast.EndStmt(program.body[-1].span if program.body else ast.Span(path, 1, 1, 1, 1))
         program.body = [*program.body, end, *included]
     return program
 
 
-def resolve_include(name: str, including: Path) -> Path | None:
-    for base in (including.parent, resources.data_dir("stdlib")):
-        candidate = base / name
-        if candidate.is_file():
-            return candidate
+STDLIB = "stdlib"
+"""The display directory of the shipped MatRoL library."""
+
+
+def resolve_include(
+    name: str, including: str, directory: Path | None, files: Mapping[str, str] | None = None
+) -> tuple[str, Path | None] | None:
+    """Where `INCLUDE name` leads from the file shown as `including`, which lies in
+    `directory` on disk (None: it has no place on disk): (display path, the file on disk,
+    or None when `files` holds its text), or None if nowhere."""
+    for display, base in (
+        (str(Path(including).parent / name), directory),
+        (f"{STDLIB}/{name}", resources.data_dir("stdlib")),
+    ):
+        if files and display in files:
+            return display, None
+        if base is not None and (base / name).is_file():
+            return display, base / name
     return None
 
 
-def _include(program: ast.Program, path: Path, seen: set[Path], out: list[ast.Stmt]) -> None:
+def _include(
+    program: ast.Program,
+    path: str,
+    directory: Path | None,
+    seen: set[str],
+    out: list[ast.Stmt],
+    sources: dict[str, str],
+    files: Mapping[str, str],
+) -> None:
     for stmt in ast.walk_statements(program.body):
         if not isinstance(stmt, ast.Include):
             continue
-        found = resolve_include(stmt.path, path)
+        found = resolve_include(stmt.path, path, directory, files)
         if found is None:
             raise MatrolError(
                 [
@@ -62,15 +95,18 @@ def _include(program: ast.Program, path: Path, seen: set[Path], out: list[ast.St
                         "E111",
                         f"included file {stmt.path!r} not found",
                         stmt.span,
-                        hint=f"looked next to {path.name} and in the stdlib",
+                        hint=f"looked next to {Path(path).name} and in the stdlib",
                     )
                 ],
                 program.source,
             )
-        key = found.resolve()
+        display, real = found
+        key = display if real is None else str(real.resolve())
         if key in seen:
             continue  # included once already (or a cycle, which this also ends)
         seen.add(key)
-        child = parse(read_source(found), str(found))
-        _include(child, found, seen, out)
+        text = files[display] if real is None else read_source(real)
+        child = parse(text, display)
+        sources[display] = text
+        _include(child, display, None if real is None else real.parent, seen, out, sources, files)
         out.extend(child.body)
