@@ -218,11 +218,12 @@ class Interpreter:
             self.ops = compiler.program(program.body)
         except MatrolError as exc:  # invalid `!` Python, a name Python reserves
             raise MatrolError(exc.diagnostics, program.source) from None
-        self.labels = compiler.labels
         self.frames: dict[int | str, np.ndarray] = {} if frames is None else frames
         self.global_names: list[str] = [] if global_names is None else global_names
-        self.line = 0
-        """Source line of the statement running now (for logs and the live view)."""
+        self.span = ast.Span(program.path, 0, 0, 0, 0)
+        """Where the statement running now stands, in its own file (an INCLUDEd one's
+        path for a library procedure): for diagnostics, logs, the live view and captions.
+        Line 0 until the first statement runs."""
         self.trace: Callable[[Op], None] | None = None
         """Called with each operation before it runs (--trace); set before the first tick."""
         self.finished = False
@@ -232,6 +233,11 @@ class Interpreter:
         self._stack: list[int] = []
         namespace[FRAME_FN] = self._frame
         namespace[HERE_FN] = self._here
+
+    @property
+    def line(self) -> int:
+        """The line of `span` (0 before the first statement)."""
+        return self.span.line
 
     # --- helpers the compiled code calls ---------------------------------------------
 
@@ -255,7 +261,7 @@ class Interpreter:
         trace = self.trace
         while pc < n:
             op = ops[pc]
-            self.line = op.span.line
+            self.span = op.span
             if trace is not None:
                 trace(op)
             try:
@@ -333,7 +339,7 @@ class Interpreter:
             return -1
         if kind == "frame":
             value = self._eval(op.b)
-            self.frames[op.a] = frame = as_frame(_pose_value(value))
+            self.frames[op.a] = frame = as_frame(value)
             if isinstance(op.a, str):
                 self.ns[op.a] = frame
             return None
@@ -420,7 +426,7 @@ class Interpreter:
         return op.a
 
     def _pose(self, code: CodeType) -> np.ndarray:
-        return frame_to_pose(_pose_value(self._eval(code)))
+        return frame_to_pose(self._eval(code))
 
     def _for_init(self, op: Op):
         start_c, stop_c, step_c = op.c
@@ -555,12 +561,3 @@ def _vector(value: object, sizes: tuple[int, ...], what: str) -> np.ndarray:
         want = " or ".join(str(s) for s in sizes)
         raise MatrolTypeError(f"{what} needs {want} values, got {v.size}")
     return v
-
-
-def _pose_value(value: object) -> object:
-    if isinstance(value, str):
-        raise MatrolTypeError("a frame needs numbers, got a string")
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 2 and arr.shape in ((7, 1), (1, 7)):
-        return arr.ravel()
-    return arr
