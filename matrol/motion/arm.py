@@ -24,7 +24,7 @@ from matrol.motion.pose import as_pose, pose_to_frame
 from matrol.motion.rotations import matrix_to_quat, quat_angle, quat_to_matrix, rotation_log
 from matrol.motion.timing import TimingLaw, make_timing
 from matrol.motion.trajectory import Brake, CartesianLimits, CartesianLine, JointLine
-from matrol.robots.backend import Backend
+from matrol.robots.backend import Backend, ForceSensing
 
 Array = NDArray[np.float64]
 
@@ -60,7 +60,7 @@ class Arm:
         self.backend = backend
         self.model = model = backend.model
         # A backend with a force sensor supplies its force-control gain Kf (Eq. 4).
-        kf = getattr(backend, "force_gain", None)
+        kf = backend.force_gain if isinstance(backend, ForceSensing) else None
         self.controller = controller or TaskController(model, backend.dt, kf=kf)
         self.limits = CartesianLimits(model.v_max, model.w_max, model.a_max, model.alpha_max,
                                       model.j_max)  # fmt: skip

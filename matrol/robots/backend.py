@@ -61,3 +61,47 @@ class Backend(Protocol):
 
     def report_fields(self) -> dict:
         """Backend-specific entries for the run report (scene, objects, sensor peaks...)."""
+
+
+# --- capabilities: what some backends have beyond the protocol (checked by isinstance) ---
+
+
+@runtime_checkable
+class ForceSensing(Protocol):
+    """A wrist force/torque sensor worth closing a force loop on (Eq. 4)."""
+
+    force_gain: np.ndarray
+    """Kf of Eq. 4, (6,): (m/s)/N on the force rows, (rad/s)/Nm on the torque rows."""
+
+
+@runtime_checkable
+class WristCamera(Protocol):
+    """A camera in the hand (the paper's webcam), rendered or grabbed on demand."""
+
+    camera_size: tuple[int, int]
+    """(width, height), pixels."""
+
+    def camera_matrix(self) -> np.ndarray:
+        """OpenCV intrinsics K (3x3), no distortion."""
+
+    def camera_in_tool(self) -> np.ndarray:
+        """4x4 pose of the OpenCV camera frame in the TCP frame."""
+
+    def render_wrist_camera(self, out: np.ndarray | None = None) -> np.ndarray:
+        """The camera's picture now, (H, W, 3) RGB uint8."""
+
+
+@runtime_checkable
+class ObjectPoses(Protocol):
+    """Ground truth of the objects in the cell (a simulator's; for scoring and reports)."""
+
+    def object_poses(self) -> dict[str, np.ndarray]:
+        """{object key: pose [x y z qw qx qy qz]} now (poses, not frames)."""
+
+
+@runtime_checkable
+class MujocoScene(Protocol):
+    """A MuJoCo model and data to view or film (the viewer, --record)."""
+
+    mj_model: object
+    mj_data: object

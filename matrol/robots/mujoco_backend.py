@@ -53,7 +53,6 @@ import time
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from matrol.motion.pose import pose_to_frame
 from matrol.robots import scene as sc
 from matrol.robots.backend import SafetyStop
 from matrol.robots.model import RobotModel
@@ -281,8 +280,6 @@ class MujocoBackend:
         joint = self._peak_tracking_joint
         return {
             "scene": self.scene.parameters(),
-            # Frames, as FRAME cube_KEY states them for scene "placed": pasted back, they hold.
-            "objects": {k: pose_to_frame(v).tolist() for k, v in self.object_poses().items()},
             "limits": {
                 "max_wrist_force_n": self.peak_force,
                 "max_wrist_force_raw_n": self.peak_raw_force,
