@@ -50,6 +50,7 @@ CODES: dict[str, str] = {
     "R001": "runtime error",
     "R002": "safety stop",
     "R003": "time limit reached",
+    "R004": "internal error (a bug in matrol)",
 }
 
 

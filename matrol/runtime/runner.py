@@ -1,29 +1,25 @@
-"""A whole run: program + backend + arm + interpreter on the clock, to a report.
+"""A whole run on the clock: program + backend + arm + interpreter, to a status.
 
-`Run` is what `matrol run` and the tests drive. It never lets a MatRoL failure out as
-a Python exception: a runtime error, the time limit or an interrupt stops the arm
-smoothly (Arm.stop) and ends the run with a status and a diagnostic; the report
-(`Run.report()`) is the JSON the CLI writes with --report.
+`Run` is the runtime's half of a run; `matrol.session.build_run` composes it from a
+RunSpec with the backend, the vision session and the tick hooks (log, live view,
+recorder), and `matrol.session.report` turns it into the RunReport. A run never lets a
+MatRoL failure out as a Python exception: a runtime error, the time limit, an interrupt,
+or even a bug of matrol's own stops the arm smoothly (Arm.stop) and ends the run with a
+status and a diagnostic.
 """
 
 from __future__ import annotations
 
-import csv
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
-
-import numpy as np
 
 from matrol.language import ast
 from matrol.language.diagnostics import Diagnostic, Severity
 from matrol.motion.arm import Arm
-from matrol.motion.pose import pose_to_frame
 from matrol.robots.backend import Backend, SafetyStop
 from matrol.runtime.builtins import make_namespace
 from matrol.runtime.interpreter import Interpreter, ProgramError
 from matrol.runtime.scheduler import Scheduler, Task
-from matrol.runtime.values import to_json
 
 STOP_TIMEOUT_S = 3.0
 """Longest a smooth stop may take after an error before the run ends anyway."""
@@ -34,14 +30,9 @@ class RunOptions:
     max_time: float | None = None
     """Simulated seconds after which the run ends with an error (None: no limit)."""
     globals: dict[str, object] = field(default_factory=dict)
-    """GLOBALs set before the program starts (--set NAME=VALUE)."""
-    log_path: Path | None = None
-    log_every: int = 1
+    """GLOBALs set before the program starts (--set NAME=VALUE), as values."""
     seed: int | None = None
-    camera_rate: float = 30.0
-    """Wrist-camera frame rate, Hz (--camera-rate)."""
-    camera_noise: float = 1.0
-    """Wrist-camera blur and noise level, 0 for perfect images (--camera-noise)."""
+    """The scene's seed, for the report."""
 
 
 class Run:
@@ -58,16 +49,21 @@ class Run:
             self.namespace[name] = value
             self.interpreter.global_names.append(name)
         self.scheduler = Scheduler([Task(self.interpreter, self.arm)])
-        # Vision: the wrist camera's tracker and the atks/vsm_Rot builtins. None, at no
-        # per-tick cost, when the backend has no camera (matrol.vision.session).
-        from matrol.vision.session import attach
-
-        opts = self.options
-        self.vision = attach(self, opts.camera_rate, opts.camera_noise)
+        self.vision = None
+        """The run's VisionSession where the backend has a wrist camera (build_run)."""
         self.status = "pending"
         self.error: Diagnostic | None = None
         self.error_kind: str | None = None
+        self.internal_error: BaseException | None = None
+        """A bug of matrol's that ended the run (kind "internal"), for --debug."""
         self.wall_time = 0.0
+
+    def load(self, interpreter: Interpreter) -> None:
+        """Make `interpreter` the program this run executes next, on the same arm, clock
+        and hooks (the REPL runs each input so, sharing its namespace and frames)."""
+        self.interpreter = interpreter
+        self.program = interpreter.program
+        self.scheduler.set_tasks([Task(interpreter, self.arm)])
 
     @property
     def ticks(self) -> int:
@@ -75,13 +71,9 @@ class Run:
 
     def execute(self) -> str:
         """Run to the end; return the status: "ok", "error" or "interrupted"."""
-        log = _CsvLog(self, self.options.log_path, self.options.log_every)
-        # The log joins whatever hook the caller installed (a live view, a test probe).
-        self.scheduler.after_tick = chain_hooks(
-            self.scheduler.after_tick, log.row if log.enabled else None
-        )
         max_time = self.options.max_time
         sched = self.scheduler
+        self.status, self.error, self.error_kind = "running", None, None
         start = time.perf_counter()
         try:
             while not sched.done:
@@ -105,9 +97,17 @@ class Run:
         except KeyboardInterrupt:
             self.status = "interrupted"
             self._stop()
+        except Exception as exc:  # noqa: BLE001 - a bug of ours: stop the arm, report it
+            self.internal_error = exc
+            self.scheduler.hooks.clear()  # a hook may be where it failed
+            self._fail(
+                "R004",
+                f"internal error: {type(exc).__name__}: {exc}",
+                "internal",
+                "this is a bug in matrol, not in your program; please report it",
+            )
         finally:
             self.wall_time = time.perf_counter() - start
-            log.close()
         return self.status
 
     def _fail(self, code: str, message: str, kind: str, hint: str = "", brake: bool = True):
@@ -121,121 +121,17 @@ class Run:
             self.arm.hold_here()
 
     def _current_span(self) -> ast.Span:
-        line = self.interpreter.line or 1
-        return ast.Span(self.program.path, line, 1, line, 1)
+        """The statement running now, in its own file (line 1 before the first)."""
+        span = self.interpreter.span
+        line = span.line or 1
+        return ast.Span(span.path, line, 1, line, 1)
 
     def _stop(self) -> None:
-        """Brake to rest (bounded in time); ticks keep the CSV log going."""
+        """Brake to rest (bounded in time); the hooks (the CSV log) see every tick."""
         self.arm.stop()
         end = self.backend.time + STOP_TIMEOUT_S
-        sched = self.scheduler
-        while self.arm.busy and self.backend.time < end:
-            self.arm.tick()
-            sched.ticks += 1
-            if sched.after_tick is not None:
-                sched.after_tick()
-
-    # --- the report ----------------------------------------------------------------
-
-    def report(self) -> dict:
-        backend, arm, interp = self.backend, self.arm, self.interpreter
-        err = None
-        if self.error is not None:
-            span = self.error.span
-            err = {
-                "kind": self.error_kind,
-                "code": self.error.code,
-                "message": self.error.message,
-                "path": span.path,
-                "line": span.line,
-                "col": span.col,
-            }
-        ns = self.namespace
-        report = {
-            "program": self.program.path,
-            "status": self.status,
-            "error": err,
-            "backend": backend.name,
-            "robot": backend.model.name,
-            "seed": self.options.seed,
-            "sim_time_s": backend.time,
-            "wall_time_s": self.wall_time,
-            "ticks": self.ticks,
-            "control_rate_hz": 1.0 / backend.dt,
-            "final": {
-                "q": backend.q.tolist(),
-                "tcp": pose_to_frame(arm.here()).tolist(),
-                "gripper": backend.gripper,
-            },
-            "frames": {str(k): v.tolist() for k, v in interp.frames.items()},
-            "globals": {n: to_json(ns.get(n)) for n in interp.global_names},
-            "limits": {
-                "joint_limit_violations": arm.joint_limit_violations,
-                "max_joint_speed_ratio": arm.max_joint_speed_ratio,
-            },
-        }
-        if self.vision is not None:
-            report["servo"] = self.vision.report()
-            report["camera"] = self.vision.camera_stats()
-        for key, value in backend.report_fields().items():
-            if isinstance(value, dict) and isinstance(report.get(key), dict):
-                report[key].update(value)
-            else:
-                report[key] = value
-        return report
-
-
-def chain_hooks(first, second):
-    """One after_tick hook calling both (either may be None)."""
-    if first is None or second is None:
-        return first or second
-
-    def both() -> None:
-        first()
-        second()
-
-    return both
-
-
-class _CsvLog:
-    """--log: one row per tick (or every N): t, line, q, qd, TCP actual and desired, ..."""
-
-    def __init__(self, run: Run, path: Path | None, every: int) -> None:
-        self.enabled = path is not None
-        self._run = run
-        self._every = max(1, int(every))
-        self._count = 0
-        if not self.enabled:
-            return
-        n = run.backend.model.nq
-        self._file = open(path, "w", newline="")  # noqa: SIM115 - closed by close()
-        self._writer = csv.writer(self._file)
-        pose = ["x", "y", "z", "qw", "qx", "qy", "qz"]
-        self._writer.writerow(
-            ["t", "line"]
-            + [f"q{i + 1}" for i in range(n)]
-            + [f"qd{i + 1}" for i in range(n)]
-            + [f"tcp_{c}" for c in pose]
-            + [f"des_{c}" for c in pose]
-            + ["fx", "fy", "fz", "tx", "ty", "tz", "gripper"]
-        )
-
-    def row(self) -> None:
-        self._count += 1
-        if self._count % self._every:
-            return
-        # The state at the start of the tick, when the desired pose was sampled for it.
-        run = self._run
-        b, arm = run.backend, run.arm
-        tcp = pose_to_frame(b.model.tcp_pose(arm.q_tick))
-        target = pose_to_frame(arm.x_d)
-        values = np.concatenate((arm.q_tick, arm.qd_tick, tcp, target, b.wrench))
-        self._writer.writerow(
-            [f"{b.time - b.dt:.6f}", run.interpreter.line]
-            + [f"{v:.9g}" for v in values.tolist()]
-            + [f"{b.gripper:.3g}"]
-        )
-
-    def close(self) -> None:
-        if self.enabled:
-            self._file.close()
+        try:
+            while self.arm.busy and self.backend.time < end:
+                self.scheduler.tick_arms()
+        except SafetyStop:
+            self.arm.hold_here()
