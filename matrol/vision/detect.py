@@ -61,9 +61,6 @@ from matrol.motion.rotations import matrix_angle
 
 Array = NDArray[np.float64]
 
-# Until matrol/vision/session.py imports matrix_angle from matrol.motion.rotations.
-rotation_angle = matrix_angle
-
 AMBIGUITY_RATIO = 1.5
 """The worse IPPE solution is rejected outright when its RMS reprojection error exceeds
 this factor times the better one's (plus AMBIGUITY_SLACK_PX); otherwise the prior decides."""

@@ -59,10 +59,6 @@ from matrol.motion.rotations import rotation_angle, rotation_exp, rotation_log
 
 Array = NDArray[np.float64]
 
-# Until matrol/vision/session.py, synthetic.py, tests/vision/test_scan.py and
-# benchmarks/bench_servo.py import it from matrol.motion.pose.
-inverse = transform_inverse
-
 
 def fraction(E: Array, s: float) -> Array:
     """E^s: the translation scaled by s, the rotation angle scaled by s (same axis)."""

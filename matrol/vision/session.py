@@ -1,11 +1,13 @@
 r"""Vision in one run: the tracker on the run's clock, the vision builtins, the servo report.
 
-`attach(run)` is the runner's one entry point. A backend without a wrist camera (the
-kinematic one) gets no session, so a run without vision pays nothing; the vision
-builtins are still defined there and fail with a message saying why. With a camera,
-`attach` installs the builtins (matrol.vision.builtins) into the program's namespace and
-chains `VisionSession.tick` into the scheduler's after-tick hook; nothing heavy (cv2, the
-renderer) is loaded until the program calls atks.
+`attach(run)` is the composition root's one entry point (matrol.session.build_run). A
+backend without a wrist camera (the kinematic one) gets no session, so a run without
+vision pays nothing; the vision builtins are still defined there and fail with a message
+saying why. With a camera (matrol.robots.backend.WristCamera), `attach` installs the
+builtins (matrol.vision.builtins) into the program's namespace and adds
+`VisionSession.tick` as the scheduler's first tick hook, where it also writes the servo's
+last errors into the tick state for the hooks after it; nothing heavy (cv2, the renderer)
+is loaded until the program calls atks.
 
 Servo episodes (the report's "servo" list). An episode starts at the first vsm_Rot call
 after atks and ends when the program commands another motion (a MOVE, TDEPART, ... : the
@@ -27,8 +29,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from matrol.motion.pose import pose_to_matrix
-from matrol.vision.servo import ServoStep, inverse, pose_errors
+from matrol.motion.pose import pose_to_matrix, transform_inverse
+from matrol.robots.backend import ObjectPoses, WristCamera
+from matrol.vision.servo import ServoStep, pose_errors
 
 Array = NDArray[np.float64]
 
@@ -149,8 +152,12 @@ class VisionSession:
 
     # --- per tick -----------------------------------------------------------------------
 
-    def tick(self) -> None:
-        """After every control tick: camera frames, namespace updates, episode watch."""
+    def tick(self, state=None) -> None:
+        """After every control tick: camera frames, namespace updates, episode watch; the
+        servo's last errors into `state` (a matrol.runtime.scheduler.TickState)."""
+        if state is not None:
+            errors = self.last_errors()
+            state.servo_pos_err, state.servo_ori_err = errors or (math.nan, math.nan)
         tracker = self.tracker
         if tracker is None or tracker.marker is None:
             return
@@ -179,7 +186,7 @@ class VisionSession:
             if ep.desired is None:
                 return
         tcp = pose_to_matrix(self.arm.here())
-        p, o = pose_errors(inverse(ep.desired) @ tcp)
+        p, o = pose_errors(transform_inverse(ep.desired) @ tcp)
         ep.t.append(now)
         ep.pos_err.append(p)
         ep.ori_err.append(o)
@@ -187,8 +194,8 @@ class VisionSession:
     def _desired_on_truth(self, pattern: str) -> Array | None:
         """The desired TCP on the true cube: of the pattern's cubes the one nearest the
         tracked cube, its face nearest the tracked one, in the tracked quarter turn."""
+        from matrol.motion.rotations import matrix_angle
         from matrol.robots import markers
-        from matrol.vision.detect import rotation_angle
         from matrol.vision.tracker import _QUARTER, _upright
 
         cubes = self.truth(pattern)
@@ -206,7 +213,7 @@ class VisionSession:
         if self.config.face == "top":
             R_est = face.T_world[:3, :3]
             M[:3, :3] = min((best[:3, :3] @ Q for Q in _QUARTER),
-                            key=lambda R: rotation_angle(R, R_est))  # fmt: skip
+                            key=lambda R: matrix_angle(R, R_est))  # fmt: skip
         else:
             M[:3, :3] = _upright(best[:3, :3], np.array([0.0, 0.0, 1.0]))
         return M @ self.config.grip_in_marker(self.camera.mount)
@@ -230,6 +237,11 @@ class VisionSession:
             ep.cam_ex.append(step.ex)
             ep.cam_ey.append(step.ey)
 
+    def last_errors(self) -> tuple[float, float] | None:
+        """The open episode's last camera errors (ex m, ey rad), None while none."""
+        ep = self.episode
+        return (ep.cam_ex[-1], ep.cam_ey[-1]) if ep is not None and ep.cam_ex else None
+
     def report(self) -> list[dict]:
         return [ep.summary() for ep in self.episodes]
 
@@ -246,9 +258,9 @@ class VisionSession:
 
 
 class BackendCamera:
-    """A backend's wrist camera (MujocoBackend: render_wrist_camera, camera_matrix, ...)."""
+    """A backend's wrist camera (matrol.robots.backend.WristCamera) as the tracker's camera."""
 
-    def __init__(self, backend) -> None:
+    def __init__(self, backend: WristCamera) -> None:
         from matrol.vision.detect import CameraIntrinsics
 
         K = backend.camera_matrix()
@@ -263,39 +275,32 @@ class BackendCamera:
 
 
 def _backend_truth(backend) -> Callable[[str], list[Array]] | None:
-    poses = getattr(backend, "object_poses", None)
-    if poses is None:
+    if not isinstance(backend, ObjectPoses):
         return None
 
     def truth(pattern: str) -> list[Array]:
         letter = pattern.upper()  # keys are the letter, then O_2, O_3, ... for repeats
-        return [pose_to_matrix(p) for k, p in poses().items() if k.split("_")[0] == letter]
+        poses = backend.object_poses()
+        return [pose_to_matrix(p) for k, p in poses.items() if k.split("_")[0] == letter]
 
     return truth
 
 
-def attach(run, rate: float = 30.0, noise: float = 1.0) -> VisionSession | None:
+def attach(
+    run, rate: float = 30.0, noise: float = 1.0, seed: int | None = 0
+) -> VisionSession | None:
     """Give `run` its vision session if its backend has a wrist camera (else None, and the
-    vision builtins explain that there is no camera)."""
+    vision builtins explain that there is no camera). The session's tick becomes the
+    scheduler's first hook, so the hooks after it see this tick's servo errors."""
     backend = run.backend
-    if not hasattr(backend, "render_wrist_camera"):
+    if not isinstance(backend, WristCamera):
         from matrol.vision.builtins import install_unavailable
 
         install_unavailable(run.namespace, backend.name)
         return None
     session = VisionSession(
         run.arm, run.namespace, lambda: BackendCamera(backend), rate=rate, noise=noise,
-        seed=run.options.seed, truth=_backend_truth(backend),
+        seed=seed, truth=_backend_truth(backend),
     )  # fmt: skip
-    sched = run.scheduler
-    previous = sched.after_tick
-    if previous is None:
-        sched.after_tick = session.tick
-    else:
-
-        def both() -> None:
-            session.tick()
-            previous()
-
-        sched.after_tick = both
+    run.scheduler.hooks.insert(0, session.tick)
     return session

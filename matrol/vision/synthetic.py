@@ -86,9 +86,8 @@ class SyntheticCamera:
         self.background = background
 
     def capture(self) -> NDArray[np.uint8]:
-        from matrol.motion.pose import pose_to_matrix
-        from matrol.vision.servo import inverse
+        from matrol.motion.pose import pose_to_matrix, transform_inverse
 
-        T_cam_inv = inverse(pose_to_matrix(self._tcp_pose()) @ self.true_mount)
+        T_cam_inv = transform_inverse(pose_to_matrix(self._tcp_pose()) @ self.true_mount)
         faces = [(T_cam_inv @ T, tex, side) for T, tex, side in self.faces]
         return render_faces(self.intrinsics, faces, self.background)
