@@ -67,7 +67,11 @@ _EXIT = -1
 
 
 def lint_source(
-    source: str, path: str = "<input>", *, check_reach: bool = True
+    source: str,
+    path: str = "<input>",
+    *,
+    check_reach: bool = True,
+    sources: dict[str, str] | None = None,
 ) -> list[Diagnostic]:
     """Lint the file `path` whose text is `source`, with the procedures it INCLUDEs.
 
@@ -75,12 +79,17 @@ def lint_source(
     is what defines the labels and frames a program uses from a library, and the
     program is what calls and feeds the library's procedures, so they are linted
     together: diagnostics in an included file come back at that file's path, after
-    `path`'s own.
+    `path`'s own. `sources`, if given, receives the text of every file linted, by the
+    path its diagnostics carry (Program.sources).
     """
     try:
         program = load_program(path, source)
     except MatrolError as exc:
+        if sources is not None and exc.source is not None and exc.diagnostics:
+            sources[exc.diagnostics[0].span.path] = exc.source
         return _sorted(exc.diagnostics)
+    if sources is not None:
+        sources.update(program.sources)
     diags = lint(program, check_reach=check_reach)
     return [d for d in diags if d.span.path == path] + [d for d in diags if d.span.path != path]
 

@@ -1,0 +1,414 @@
+"""The composition root: `build_run(spec)` puts a run together from a RunSpec.
+
+Every front end builds its runs here, so that they all get the same world: `matrol run`,
+the REPL (incrementally, one input after another on one live robot), and what comes next
+(graded lab runs, batch workers, the robot link, the debug adapter). In order:
+
+1. `check(spec)`: every option's range, the choices, the output paths (spec.py);
+2. the program is read and parsed with its INCLUDEs (`spec.includes` first), and
+   linted; a program with lint errors is refused (`ProgramRefused`, and the report is
+   written: status "error", `error.kind` "lint");
+3. what needs the program: `--set` names must be GLOBALs of it and their values MatRoL
+   constants or plain words; the program's `% matrol run:` line states its scene;
+   scene "placed" reads the program's `FRAME cube_X = [...]`;
+4. the backend (`matrol.robots.create_backend`), the runtime `Run` (arm, namespace,
+   interpreter, scheduler), the vision session where the backend has a wrist camera,
+   and the tick hooks for the outputs: the CSV log and the recorder.
+
+`Session.execute()` runs it and returns the RunReport, which it writes (--report) and
+draws (--plot) whatever the outcome. Every problem found before the first tick is a
+`UsageError` (one line, exit code 2); nothing has moved then.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shlex
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from matrol.language import ast
+from matrol.language.diagnostics import Diagnostic, MatrolError
+from matrol.session.report import RunReport, of_run, refused
+from matrol.session.spec import RunSpec, UsageError, check, record_options
+
+PLOT_LOG_HZ = 200
+"""Rows per simulated second of the log `--plot` draws from when there is no --log."""
+
+STATED_OPTIONS = re.compile(r"^%\s*matrol run:(.*)$")
+PLAIN_WORD = re.compile(r"^[A-Za-z_][A-Za-z0-9_ ]*$")
+"""A --set value that is text as it stands (`--set word=MATROL`)."""
+
+
+class ProgramRefused(Exception):
+    """The program has syntax or lint errors: it did not run (exit code 1). `report` is
+    the refusal's RunReport (already written where the spec asked)."""
+
+    def __init__(self, diagnostics: list[Diagnostic], sources: dict[str, str], report: RunReport):
+        super().__init__(diagnostics[0].message if diagnostics else "refused")
+        self.diagnostics = diagnostics
+        self.sources = sources
+        self.report = report
+
+
+@dataclass
+class Prepared:
+    """A checked spec with its program, before anything is built."""
+
+    spec: RunSpec
+    program: ast.Program
+    diagnostics: list[Diagnostic]
+    """Lint's findings (warnings only: errors refuse the program)."""
+    globals: dict[str, object]
+    backend_options: dict
+
+
+def prepare(spec: RunSpec, *, lint: bool = True) -> Prepared:
+    """Steps 1 to 3 of the module docstring: UsageError or ProgramRefused, or the
+    program ready to be built."""
+    from matrol.language.lint import lint as lint_program
+    from matrol.language.loader import load_program, read_source
+
+    check(spec)
+    try:
+        source = read_source(spec.program) if spec.source is None else spec.source
+    except MatrolError as exc:
+        raise UsageError(exc.diagnostics[0].message) from None
+    try:
+        program = load_program(spec.program, source, spec.includes)
+    except MatrolError as exc:
+        sources = {spec.program: source}
+        if exc.source is not None and exc.diagnostics:
+            sources.setdefault(exc.diagnostics[0].span.path, exc.source)
+        _refuse(spec, exc.diagnostics, sources)
+    diagnostics = lint_program(program) if lint else []
+    if any(d.is_error for d in diagnostics):
+        _refuse(spec, diagnostics, program.sources)
+    globals_ = stated_globals(program, spec.set)
+    return Prepared(spec, program, diagnostics, globals_, backend_options(spec, program))
+
+
+def _refuse(spec: RunSpec, diagnostics: list[Diagnostic], sources: dict[str, str]):
+    report = refused(spec.program, diagnostics, spec.to_json())
+    if spec.report:
+        report.write(spec.report)
+    raise ProgramRefused(diagnostics, sources, report)
+
+
+def build_run(spec: RunSpec, *, backend=None, lint: bool = True) -> Session:
+    """The run `spec` describes, ready to execute. `backend` replaces the one the spec
+    names (a test's instrumented backend; later a robot link). UsageError for a bad
+    spec, ProgramRefused for a program with errors; both before anything moves."""
+    return Session(prepare(spec, lint=lint), backend)
+
+
+class Session:
+    """A run built from a RunSpec: the runtime Run with its backend, vision session and
+    output hooks. `execute()` once; `close()` (which `execute` does) frees the backend."""
+
+    def __init__(self, prepared: Prepared, backend=None) -> None:
+        from matrol.runtime.runner import Run, RunOptions
+        from matrol.vision.session import attach
+
+        spec = self.spec = prepared.spec
+        self.program = prepared.program
+        self.diagnostics = prepared.diagnostics
+        if backend is None:
+            backend = _create_backend(spec, prepared.backend_options)
+        self.backend = backend
+        options = RunOptions(max_time=spec.max_time, globals=prepared.globals, seed=spec.seed)
+        self.run = run = Run(self.program, backend, options)
+        run.vision = attach(run, spec.camera_rate, spec.camera_noise, spec.seed)
+        self._log = None
+        self._log_path = None if spec.log is None else Path(spec.log)
+        self._temporary_log = False
+        self.recorder = None
+        try:
+            if spec.plot is not None and self._log_path is None:
+                handle, name = tempfile.mkstemp(prefix="matrol-", suffix=".csv")
+                os.close(handle)
+                self._log_path, self._temporary_log = Path(name), True
+            if self._log_path is not None:
+                self._open_log()
+            if spec.record is not None:
+                from matrol.record import Recorder, RecordError
+
+                try:
+                    self.recorder = Recorder(run, Path(spec.record), **record_options(spec))
+                except RecordError as exc:
+                    raise UsageError(str(exc)) from None
+        except BaseException:
+            self.close()
+            raise
+        self.report: RunReport | None = None
+
+    def _open_log(self) -> None:
+        from matrol.session.log import CsvLog
+
+        spec, backend = self.spec, self.backend
+        every = spec.log_every
+        if self._temporary_log:
+            every = max(1, round(spec.rate / PLOT_LOG_HZ))
+        about = {"backend": backend.name, "rate_hz": f"{1.0 / backend.dt:g}",
+                 "program": Path(spec.program).name.replace(" ", "_")}  # fmt: skip
+        try:
+            self._log = CsvLog(self._log_path, backend.model.name, backend.model.nq, every, about)
+        except OSError as exc:
+            raise UsageError(f"--log: cannot write {self._log_path}: {exc.strerror}") from None
+        self.run.scheduler.add_hook(self._log)
+
+    # --- what the run holds ---------------------------------------------------------------
+
+    @property
+    def arm(self):
+        return self.run.arm
+
+    @property
+    def interpreter(self):
+        return self.run.interpreter
+
+    @property
+    def scheduler(self):
+        return self.run.scheduler
+
+    @property
+    def namespace(self) -> dict:
+        return self.run.namespace
+
+    @property
+    def vision(self):
+        return self.run.vision
+
+    @property
+    def ticks(self) -> int:
+        return self.run.ticks
+
+    @property
+    def status(self) -> str:
+        return self.run.status
+
+    @property
+    def error(self):
+        """The run's error diagnostic (None unless the status is "error")."""
+        return self.run.error
+
+    # --- running ------------------------------------------------------------------------
+
+    def execute(self) -> str:
+        """Run to the end, close the outputs and the backend, and write the report the
+        spec asks for, whatever the outcome; the status ("ok", "error", "interrupted").
+        `report` holds the RunReport then."""
+        try:
+            self.run.execute()
+        finally:
+            self._close_outputs()
+            try:
+                self.report = of_run(self.run, self.diagnostics, self.spec.to_json())
+            finally:
+                self.close()
+        if self.spec.report:
+            self.report.write(self.spec.report)
+        return self.run.status
+
+    def write_plot(self) -> Path | None:
+        """--plot, from the run's log (after execute); PlotError says what went wrong."""
+        if self.spec.plot is None:
+            return None
+        from matrol.plot import plot_log, read_log
+
+        out = Path(self.spec.plot)
+        try:
+            episodes = self.vision.episodes if self.vision is not None else None
+            plot_log(read_log(self._log_path), out, episodes)
+        finally:
+            if self._temporary_log:
+                self._log_path.unlink(missing_ok=True)
+        return out
+
+    def _close_outputs(self) -> None:
+        if self._log is not None:
+            self._log.close()
+            self._log = None
+        if self.recorder is not None:
+            self.recorder.close()
+
+    def close(self) -> None:
+        """Free the outputs and the backend (renderers, viewer); again: nothing."""
+        self._close_outputs()
+        if self.backend is not None:
+            self.backend.close()
+
+
+def _create_backend(spec: RunSpec, options: dict):
+    from matrol.robots import create_backend
+
+    try:
+        return create_backend(spec.backend, rate_hz=spec.rate, **options)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+
+
+# --- what needs the program ------------------------------------------------------------
+
+
+def global_names(program: ast.Program) -> list[str]:
+    """The names the program (with its INCLUDEd files) declares GLOBAL, in order."""
+    names: list[str] = []
+    for stmt in ast.walk_statements(program.body):
+        if isinstance(stmt, ast.Global):
+            names.extend(n for n in stmt.names if n not in names)
+    return names
+
+
+def stated_globals(program: ast.Program, given: dict[str, object]) -> dict[str, object]:
+    """--set NAME=VALUE, checked: each NAME a GLOBAL of the program, each VALUE a MatRoL
+    constant, a plain word (text), or a JSON value given through the Python API."""
+    declared = global_names(program)
+    out = {}
+    for name, value in given.items():
+        if name not in declared:
+            listed = ", ".join(declared) if declared else "none"
+            raise UsageError(
+                f"--set {name}: {program.path} declares no GLOBAL {name} (its GLOBALs: "
+                f"{listed}); a program reads --set values through GLOBAL"
+            )
+        out[name] = parse_value(name, value) if isinstance(value, str) else _json_value(value)
+    return out
+
+
+def _json_value(value: object) -> object:
+    import numpy as np
+
+    if isinstance(value, (list, tuple)):
+        return np.asarray(value, dtype=float)
+    return value
+
+
+def parse_value(name: str, text: str) -> object:
+    """A --set VALUE: a MatRoL constant ([1 2 3], 0.5, 'a b', [1 2; 3 4]) as its value; a
+    plain word (letters, digits, _ and blanks, not starting with a digit) as text; else
+    UsageError."""
+    value = constant(text)
+    if value is not _NOT_CONSTANT:
+        return value
+    if PLAIN_WORD.match(text.strip()):
+        return text
+    raise UsageError(
+        f"--set {name}={text}: not a MatRoL constant; write a number (0.5), a vector "
+        "([1 2 3]), a matrix ([1 2; 3 4]), quoted text ('a b') or a plain word"
+    )
+
+
+_NOT_CONSTANT = object()
+
+
+def constant(text: str) -> object:
+    """The value of `text` if it is a MatRoL constant expression, else _NOT_CONSTANT."""
+    from matrol.language.parser import parse
+
+    try:
+        program = parse(f"__value = {text}\n", "--set")
+    except MatrolError:
+        return _NOT_CONSTANT
+    stmt = program.body[0] if len(program.body) == 1 else None
+    if not isinstance(stmt, ast.Assign):
+        return _NOT_CONSTANT
+    return constant_expr(stmt.value)
+
+
+def _names_in(expr: ast.Expr) -> bool:
+    """Whether `expr` refers to a name, a call or HERE (then it is no constant)."""
+    if isinstance(expr, (ast.Name, ast.Here, ast.FrameRef, ast.Call, ast.Attribute)):
+        return True
+    return any(_names_in(e) for e in ast.child_expressions(expr))
+
+
+def stated_scene_options(program: ast.Program) -> dict:
+    """The simulated cell a program asks for on a `% matrol run: --scene word [--cubes
+    LETTERS]` line among its leading comments: {"scene": ..., "cubes": ...} as given."""
+    for number, line in enumerate(program.source.split("\n"), start=1):
+        text = line.strip()
+        if not text:
+            continue
+        if not text.startswith("%"):
+            break
+        if m := STATED_OPTIONS.match(text):
+            parser = argparse.ArgumentParser(
+                prog="% matrol run:", add_help=False, exit_on_error=False
+            )
+            parser.add_argument("--scene")
+            parser.add_argument("--cubes")
+            try:
+                stated, rest = parser.parse_known_args(shlex.split(m[1]))
+            except (argparse.ArgumentError, ValueError) as exc:
+                raise UsageError(f"{program.path}:{number}: {exc}") from None
+            if rest:
+                raise UsageError(
+                    f"{program.path}:{number}: a program may state --scene and --cubes "
+                    f"only, not {rest[0]!r}"
+                )
+            return {k: v for k, v in vars(stated).items() if v is not None}
+    return {}
+
+
+def stated_cube_poses(program: ast.Program) -> dict:
+    """Scene "placed": {cube key: pose} from the program's top-level `FRAME cube_KEY = ...`
+    (a constant [x y z qw qx qy qz] or 4x4: the cube centre and orientation)."""
+    from matrol.motion.pose import frame_to_pose
+
+    poses = {}
+    for stmt in program.body:
+        if not (isinstance(stmt, ast.FrameDef) and str(stmt.key).startswith("cube_")):
+            continue
+        key = str(stmt.key)[len("cube_") :]
+        value = constant_expr(stmt.value)
+        try:
+            if value is _NOT_CONSTANT:
+                raise ValueError
+            poses[key] = frame_to_pose(value)
+        except Exception:  # noqa: BLE001 - any failure means "not a constant pose"
+            raise UsageError(
+                f"{stmt.span}: FRAME {stmt.key} must be a constant pose "
+                "[x y z qw qx qy qz] for scene 'placed'"
+            ) from None
+    if not poses:
+        raise UsageError(
+            "scene 'placed' puts each cube at a FRAME cube_<LETTER> = [x y z qw qx qy qz] "
+            f"of the program, and {program.path} has none"
+        )
+    return poses
+
+
+def constant_expr(expr: ast.Expr) -> object:
+    """The value of a constant expression of the AST, else _NOT_CONSTANT."""
+    from matrol.runtime.compiler import compile_expr
+    from matrol.runtime.values import OPERATORS
+
+    if _names_in(expr):
+        return _NOT_CONSTANT
+    try:
+        return eval(compile_expr(expr), dict(OPERATORS))  # noqa: S307 - constants only
+    except Exception:  # noqa: BLE001 - 1/0, [1 2; 3]: not a constant
+        return _NOT_CONSTANT
+
+
+def backend_options(spec: RunSpec, program: ast.Program) -> dict:
+    """create_backend's options: the spec's scene, seed, cubes, force limit and viewer,
+    the scene (and cubes) the program states when the spec names none, and scene
+    "placed"'s cube poses."""
+    if spec.backend != "mujoco":
+        return {}
+    scene, cubes = spec.scene, spec.cubes
+    if scene is None:
+        stated = stated_scene_options(program)
+        scene = stated.get("scene")
+        cubes = cubes or stated.get("cubes")
+    options = {"scene": scene, "cubes": cubes, "max_force": spec.max_force, "seed": spec.seed,
+               "view": spec.view}  # fmt: skip
+    options = {k: v for k, v in options.items() if v is not None}
+    if scene == "placed":
+        options["poses"] = stated_cube_poses(program)
+    return options

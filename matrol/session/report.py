@@ -1,0 +1,149 @@
+"""`RunReport`: what a run did, typed, and its JSON (`--report`), written in every outcome.
+
+The JSON schema is versioned by `"schema"` (REPORT_SCHEMA) and written down in
+docs/cli.md. A report exists for every outcome a run can have: "ok"; "error" with
+`error.kind` one of runtime, motion (a motion that could not be done), limit (--max-time),
+safety (the protective stop), internal (a bug of matrol's), or lint (the program was
+refused before it ran: `error` is the first lint error and `diagnostics` the full list,
+as `matrol lint --format json` gives it); and "interrupted" (Ctrl-C, `error` null).
+
+Poses below the language are turned into frames here, where they leave for the
+program's world: the final TCP and the objects' ground truth are MatRoL frames, as a
+program writes them (pasted back as `FRAME cube_A = ...`, they hold).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from matrol.language.diagnostics import Diagnostic
+
+REPORT_SCHEMA = 1
+"""Version of the report's JSON; raised when a field changes meaning or goes away."""
+
+
+@dataclass(frozen=True)
+class RunError:
+    """Why a run ended in "error", where: the statement's own file and line."""
+
+    kind: str
+    """runtime, motion, limit, safety, internal or lint."""
+    code: str
+    message: str
+    path: str
+    line: int
+    col: int
+    hint: str = ""
+
+    @classmethod
+    def from_diagnostic(cls, d: Diagnostic, kind: str) -> RunError:
+        s = d.span
+        return cls(kind, d.code, d.message, s.path, s.line, s.col, d.hint)
+
+
+@dataclass
+class RunReport:
+    """One run's outcome; `to_json()` is the --report file."""
+
+    program: str
+    status: str
+    """ok, error or interrupted."""
+    error: RunError | None = None
+    diagnostics: list[dict] = field(default_factory=list)
+    """Lint's diagnostics of the program (warnings of a run that went ahead, everything
+    for a refused one), each as `matrol lint --format json` writes it."""
+    backend: str = ""
+    robot: str | None = None
+    seed: int | None = None
+    sim_time_s: float = 0.0
+    wall_time_s: float = 0.0
+    ticks: int = 0
+    control_rate_hz: float | None = None
+    final: dict | None = None
+    """{"q": joint positions, "tcp": the TCP frame, "gripper": last command}."""
+    frames: dict[str, list] = field(default_factory=dict)
+    globals: dict[str, object] = field(default_factory=dict)
+    limits: dict[str, object] = field(default_factory=dict)
+    servo: list[dict] | None = None
+    """One entry per servo episode (matrol.vision.session), where there is a camera."""
+    camera: dict | None = None
+    scene: dict | None = None
+    objects: dict[str, list] | None = None
+    """Ground truth of the cell's objects at the end, as frames (simulators only)."""
+    physics: dict | None = None
+    spec: dict | None = None
+    """The RunSpec this run was built from (its JSON form), to run it again."""
+    schema: int = REPORT_SCHEMA
+
+    def to_json(self) -> dict:
+        data = dataclasses.asdict(self)
+        return {"schema": data.pop("schema"), **data}
+
+    def write(self, path: str | Path) -> None:
+        Path(path).write_text(json.dumps(self.to_json(), indent=2))
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+def refused(program: str, diagnostics: list[Diagnostic], spec: dict | None) -> RunReport:
+    """The report of a program that lint refused: nothing ran."""
+    first = next(d for d in diagnostics if d.is_error)
+    return RunReport(
+        program=program,
+        status="error",
+        error=RunError.from_diagnostic(first, "lint"),
+        diagnostics=[d.as_json() for d in diagnostics],
+        backend=(spec or {}).get("backend", ""),
+        seed=(spec or {}).get("seed"),
+        spec=spec,
+    )
+
+
+def of_run(run, diagnostics: list[Diagnostic] = (), spec: dict | None = None) -> RunReport:
+    """The report of a run (matrol.runtime.runner.Run) that has executed."""
+    from matrol.motion.pose import pose_to_frame
+    from matrol.robots.backend import ObjectPoses
+    from matrol.runtime.values import to_json
+
+    backend, arm, interp = run.backend, run.arm, run.interpreter
+    ns = run.namespace
+    report = RunReport(
+        program=run.program.path,
+        status=run.status,
+        error=None if run.error is None else RunError.from_diagnostic(run.error, run.error_kind),
+        diagnostics=[d.as_json() for d in diagnostics],
+        backend=backend.name,
+        robot=backend.model.name,
+        seed=run.options.seed,
+        sim_time_s=backend.time,
+        wall_time_s=run.wall_time,
+        ticks=run.ticks,
+        control_rate_hz=1.0 / backend.dt,
+        final={
+            "q": backend.q.tolist(),
+            "tcp": pose_to_frame(arm.here()).tolist(),
+            "gripper": backend.gripper,
+        },
+        frames={str(k): v.tolist() for k, v in interp.frames.items()},
+        globals={n: to_json(ns.get(n)) for n in interp.global_names},
+        limits={
+            "joint_limit_violations": arm.joint_limit_violations,
+            "max_joint_speed_ratio": arm.max_joint_speed_ratio,
+        },
+        spec=spec,
+    )
+    if run.vision is not None:
+        report.servo = run.vision.report()
+        report.camera = run.vision.camera_stats()
+    if isinstance(backend, ObjectPoses):
+        report.objects = {k: pose_to_frame(p).tolist() for k, p in backend.object_poses().items()}
+    fields = backend.report_fields()  # a backend's own: its scene, limits and physics
+    report.limits.update(fields.get("limits", {}))
+    report.scene = fields.get("scene")
+    report.physics = fields.get("physics")
+    return report
