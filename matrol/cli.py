@@ -13,18 +13,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import re
-import shlex
 import sys
-import tempfile
 from pathlib import Path
 
 from matrol import __version__
+from matrol.session.spec import DEFAULT_BACKEND, RunSpec, UsageError
 
 EXIT_OK, EXIT_PROGRAM, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
-PLOT_LOG_HZ = 200
-"""Rows per simulated second of the log `run --plot` draws from when there is no --log."""
 
 RUN_EXAMPLES = """examples:
   matrol run programs/visual_servo.mrl --sim
@@ -46,10 +41,6 @@ LINT_EXAMPLES = """examples:
   matrol lint programs/*.mrl
   matrol lint prog.mrl --format json
 """
-
-
-class UsageError(Exception):
-    """Bad command-line input: reported in one line, exit code 2."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -83,6 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("file", type=Path, help="the .mrl program")
     _add_target(run)
+    _add_world(run)
     run.add_argument("--report", type=Path, metavar="FILE.json", help="write a JSON run report")
     run.add_argument("--log", type=Path, metavar="FILE.csv", help="write one CSV row per tick")
     run.add_argument("--log-every", type=int, default=1, metavar="N", help="log every N ticks")
@@ -93,40 +85,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME=VALUE",
         help="set a GLOBAL before the program starts (VALUE is a MatRoL constant or text)",
     )
-    run.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="control rate")
     run.add_argument(
         "--max-time", type=float, default=None, metavar="S", help="simulated-time limit"
     )
-    run.add_argument("--seed", type=int, default=None, help="scene seed (recorded in the report)")
-    run.add_argument(
-        "--camera-rate", type=float, default=30.0, metavar="HZ",
-        help="wrist-camera frame rate on the simulated clock (default 30, the paper's webcam)",
-    )  # fmt: skip
-    run.add_argument(
-        "--camera-noise", type=float, default=1.0, metavar="LEVEL",
-        help="wrist-camera blur and noise: 0 perfect images, 1 a cheap webcam (default)",
-    )  # fmt: skip
     run.add_argument(
         "--plot", type=Path, metavar="FILE.png",
         help="plot joints against their limits, the TCP path, tracking and servo errors "
         "(the paper's Fig. 7); .png or .svg",
     )  # fmt: skip
-    run.add_argument(
-        "--scene",
-        metavar="NAME",
-        help="mujoco scene: default (cube table, drop shelf, seeded cubes), placed (a low "
-        "bench, each cube at the program's FRAME cube_<LETTER>), empty (the arm alone), "
-        "word (seeded clutter on a low table and a free slot row; cubes MATROLXY)",
-    )
-    run.add_argument(
-        "--cubes", metavar="LETTERS", help="letter cubes in the scene, repeats allowed (ABC)"
-    )
-    run.add_argument(
-        "--max-force",
-        type=float,
-        metavar="N",
-        help="protective stop: wrist force limit in newtons (default 60)",
-    )
     run.add_argument("--view", action="store_true", help="open MuJoCo's viewer (needs a display)")
     run.add_argument(
         "--record", type=Path, metavar="FILE.mp4|.gif",
@@ -154,7 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
         REPL_EXAMPLES,
     )
     _add_target(repl)
-    repl.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="control rate")
+    _add_world(repl)
     repl.add_argument(
         "--fast", action="store_true", help="do not pace simulated time to the wall clock"
     )
@@ -202,6 +168,38 @@ def _add_target(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_world(parser: argparse.ArgumentParser) -> None:
+    """The robot's clock, its cell and its camera: options `run` and `repl` share."""
+    parser.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="control rate")
+    parser.add_argument(
+        "--seed", type=int, default=None, help="scene seed (recorded in the report)"
+    )
+    parser.add_argument(
+        "--camera-rate", type=float, default=30.0, metavar="HZ",
+        help="wrist-camera frame rate on the simulated clock (default 30, the paper's webcam)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--camera-noise", type=float, default=1.0, metavar="LEVEL",
+        help="wrist-camera blur and noise: 0 perfect images, 1 a cheap webcam (default)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--scene",
+        metavar="NAME",
+        help="mujoco scene: default (cube table, drop shelf, seeded cubes), placed (a low "
+        "bench, each cube at the program's FRAME cube_<LETTER>), empty (the arm alone), "
+        "word (seeded clutter on a low table and a free slot row; cubes MATROLXY)",
+    )
+    parser.add_argument(
+        "--cubes", metavar="LETTERS", help="letter cubes in the scene, repeats allowed (ABC)"
+    )
+    parser.add_argument(
+        "--max-force",
+        type=float,
+        metavar="N",
+        help="protective stop: wrist force limit in newtons (default 60)",
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -235,61 +233,40 @@ def _dispatch(args) -> int:
 # --- output ----------------------------------------------------------------------------
 
 
-def _print_diagnostics(diagnostics, source: str | None, stream=None, path=None) -> None:
-    """rustc-style text; coloured by rich when the stream is a terminal. The stream is
-    looked up when called (default sys.stderr), so a redirected stderr gets the text."""
+def _print_diagnostics(diagnostics, sources: dict[str, str], stream=None) -> None:
+    """rustc-style text, each diagnostic under its own file's line (`sources`: text by
+    span path, Program.sources); coloured by rich when the stream is a terminal. The
+    stream is looked up when called (default sys.stderr), so a redirected stderr gets
+    the text."""
     stream = sys.stderr if stream is None else stream
     if not diagnostics:
         return
-    sources = _SourcesByPath(diagnostics, source, path)
-    text = "\n".join(d.render(sources[d]) for d in diagnostics)
-    if stream.isatty():
-        from rich.console import Console
-        from rich.syntax import Syntax
-        from rich.text import Text
+    if not stream.isatty():
+        print("\n".join(d.render(sources.get(d.span.path)) for d in diagnostics), file=stream)
+        return
+    from rich.console import Console
+    from rich.syntax import Syntax
+    from rich.text import Text
 
-        from matrol.language.highlight import MatrolLexer
+    from matrol.language.highlight import MatrolLexer
 
-        console = Console(file=stream, highlight=False)
-        syntax = Syntax("", MatrolLexer(), theme="ansi_dark")
-        for d in diagnostics:
-            lines = d.render(sources[d]).split("\n")
-            colour = "bold red" if d.is_error else "bold yellow"
-            block = Text(lines[0], style=colour)
-            for line in lines[1:]:
-                gutter, bar, code = line.partition(" | ")
-                block.append("\n")
-                if bar and gutter.strip().isdigit():  # the source line: highlighted
-                    block.append(gutter + bar, style="blue")
-                    highlighted = syntax.highlight(code)
-                    highlighted.rstrip()  # in place: highlight() ends with a newline
-                    block.append_text(highlighted)
-                else:
-                    block.append(line, style="blue" if line.lstrip().startswith("|") else "")
-            console.print(block)
-    else:
-        print(text, file=stream)
-
-
-class _SourcesByPath:
-    """The text each diagnostic points into: the given source for its own file, the file
-    itself for an included one (so the caret line is the right line)."""
-
-    def __init__(self, diagnostics, source: str | None, path: str | None) -> None:
-        self._source = source
-        self._main = path or (diagnostics[0].span.path if diagnostics else None)
-        self._cache: dict[str, str | None] = {}
-
-    def __getitem__(self, diagnostic) -> str | None:
-        path = diagnostic.span.path
-        if path == self._main or path.startswith("<"):
-            return self._source
-        if path not in self._cache:
-            try:
-                self._cache[path] = Path(path).read_text(encoding="utf-8")
-            except (OSError, UnicodeDecodeError):
-                self._cache[path] = None
-        return self._cache[path]
+    console = Console(file=stream, highlight=False)
+    syntax = Syntax("", MatrolLexer(), theme="ansi_dark")
+    for d in diagnostics:
+        lines = d.render(sources.get(d.span.path)).split("\n")
+        colour = "bold red" if d.is_error else "bold yellow"
+        block = Text(lines[0], style=colour)
+        for line in lines[1:]:
+            gutter, bar, code = line.partition(" | ")
+            block.append("\n")
+            if bar and gutter.strip().isdigit():  # the source line: highlighted
+                block.append(gutter + bar, style="blue")
+                highlighted = syntax.highlight(code)
+                highlighted.rstrip()  # in place: highlight() ends with a newline
+                block.append_text(highlighted)
+            else:
+                block.append(line, style="blue" if line.lstrip().startswith("|") else "")
+        console.print(block)
 
 
 # --- lint ------------------------------------------------------------------------------
@@ -309,7 +286,8 @@ def cmd_lint(args) -> int:
         except MatrolError as exc:
             raise UsageError(exc.diagnostics[0].message) from None
         diagnostics = []
-        for d in lint_source(source, str(path), check_reach=not args.no_reach):
+        sources: dict[str, str] = {}
+        for d in lint_source(source, str(path), check_reach=not args.no_reach, sources=sources):
             key = (str(Path(d.span.path).resolve()), d.span.line, d.span.col, d.code, d.message)
             if key not in reported:
                 reported.add(key)
@@ -318,7 +296,7 @@ def cmd_lint(args) -> int:
         if args.format == "json":
             everything.extend(d.as_json() for d in diagnostics)
         else:
-            _print_diagnostics(diagnostics, source, sys.stdout, str(path))
+            _print_diagnostics(diagnostics, sources, sys.stdout)
     if args.format == "json":
         print(json.dumps(everything, indent=2))
     return EXIT_PROGRAM if errors else EXIT_OK
@@ -327,262 +305,112 @@ def cmd_lint(args) -> int:
 # --- run -------------------------------------------------------------------------------
 
 
-def parse_assignment(text: str) -> tuple[str, object]:
-    """--set NAME=VALUE: VALUE is read as a MatRoL constant ([1 2 3], 0.5, 'x'), else text."""
+def parse_assignment(text: str) -> tuple[str, str]:
+    """--set NAME=VALUE -> (NAME, VALUE text); the value is checked with the program."""
     name, sep, value = text.partition("=")
     name = name.strip()
     if not sep or not name.isidentifier():
         raise UsageError(f"--set needs NAME=VALUE, got {text!r}")
-    from matrol.language import ast
-    from matrol.language.diagnostics import MatrolError
-    from matrol.language.parser import parse
-    from matrol.runtime.compiler import compile_expr
-    from matrol.runtime.values import OPERATORS
-
-    try:
-        program = parse(f"__value = {value}\n", "--set")
-        stmt = program.body[0]
-        if len(program.body) == 1 and isinstance(stmt, ast.Assign):
-            return name, eval(compile_expr(stmt.value), dict(OPERATORS))  # noqa: S307
-    except (MatrolError, Exception):  # noqa: BLE001 - anything else is plain text
-        pass
     return name, value
 
 
-def stated_cube_poses(program) -> dict:
-    """Scene "placed": {cube key: pose} from the program's top-level `FRAME cube_KEY = ...`
-    (a constant [x y z qw qx qy qz] or 4x4: the cube centre and orientation)."""
-    from matrol.language import ast
-    from matrol.motion.pose import frame_to_pose
-    from matrol.runtime.compiler import compile_expr
-    from matrol.runtime.values import OPERATORS
-
-    poses = {}
-    for stmt in program.body:
-        if not (isinstance(stmt, ast.FrameDef) and str(stmt.key).startswith("cube_")):
-            continue
-        key = str(stmt.key)[len("cube_") :]
-        try:
-            poses[key] = frame_to_pose(eval(compile_expr(stmt.value), dict(OPERATORS)))  # noqa: S307
-        except Exception:  # noqa: BLE001 - any failure means "not a constant pose"
-            raise UsageError(
-                f"line {stmt.span.line}: FRAME {stmt.key} must be a constant pose "
-                "[x y z qw qx qy qz] for scene 'placed'"
-            ) from None
-    if not poses:
-        raise UsageError(
-            "scene 'placed' puts each cube at a FRAME cube_<LETTER> = [x y z qw qx qy qz] "
-            "of the program, and this program has none"
-        )
-    return poses
-
-
-STATED_OPTIONS = re.compile(r"^%\s*matrol run:(.*)$")
-
-
-def stated_scene_options(program) -> dict:
-    """The simulated cell a program asks for on a `% matrol run: --scene word [--cubes
-    LETTERS]` line among its leading comments: {"scene": ..., "cubes": ...} as given."""
-    for number, line in enumerate(program.source.split("\n"), start=1):
-        text = line.strip()
-        if not text:
-            continue
-        if not text.startswith("%"):
-            break
-        if m := STATED_OPTIONS.match(text):
-            parser = argparse.ArgumentParser(
-                prog="% matrol run:", add_help=False, exit_on_error=False
-            )
-            parser.add_argument("--scene")
-            parser.add_argument("--cubes")
-            try:
-                stated, rest = parser.parse_known_args(shlex.split(m[1]))
-            except (argparse.ArgumentError, ValueError) as exc:
-                raise UsageError(f"{program.path}:{number}: {exc}") from None
-            if rest:
-                raise UsageError(
-                    f"{program.path}:{number}: a program may state --scene and --cubes "
-                    f"only, not {rest[0]!r}"
-                )
-            return {k: v for k, v in vars(stated).items() if v is not None}
-    return {}
-
-
-def backend_options(args, backend: str, program) -> dict:
-    """create_backend options from --scene, --seed, --cubes, --max-force and --view; the
-    scene (and its cubes) the program states for itself when --scene is not given."""
-    given = {"scene": args.scene, "cubes": args.cubes, "max_force": args.max_force}
-    if backend == "mujoco" and args.scene is None:
-        stated = stated_scene_options(program)
-        given["scene"] = stated.get("scene")
-        given["cubes"] = args.cubes or stated.get("cubes")
-    if backend != "mujoco":
-        flags = [f"--{k.replace('_', '-')}" for k, v in given.items() if v is not None]
-        if args.view:
-            flags.append("--view")
-        if flags:
-            raise UsageError(f"{', '.join(flags)}: only the mujoco backend has a scene")
-        return {}
-    options = {k: v for k, v in given.items() if v is not None}
-    options["seed"] = args.seed
-    options["view"] = args.view
-    if given["scene"] == "placed":
-        options["poses"] = stated_cube_poses(program)
-    return options
-
-
-def cmd_run(args) -> int:
-    from matrol.language.diagnostics import MatrolError
-    from matrol.language.loader import load_program, read_source
-
-    globals_ = dict(parse_assignment(s) for s in args.set)
-    if not args.rate > 0:
-        raise UsageError(f"--rate must be positive, got {args.rate:g}")
-    if args.log_every < 1:
-        raise UsageError(f"--log-every must be at least 1, got {args.log_every}")
-    if not args.camera_rate > 0:
-        raise UsageError(f"--camera-rate must be positive, got {args.camera_rate:g}")
-    if not args.camera_noise >= 0:
-        raise UsageError(f"--camera-noise must be >= 0, got {args.camera_noise:g}")
-    recording = _check_record(args)
-    try:
-        source = read_source(args.file)
-    except MatrolError as exc:
-        raise UsageError(exc.diagnostics[0].message) from None
-    try:
-        program = load_program(args.file, source)
-    except MatrolError as exc:
-        _print_diagnostics(exc.diagnostics, exc.source)
-        return EXIT_PROGRAM
-
-    from matrol.language.lint import lint
-
-    diagnostics = lint(program)
-    if not args.quiet or any(d.is_error for d in diagnostics):
-        _print_diagnostics(diagnostics, source, path=str(args.file))
-    if any(d.is_error for d in diagnostics):
-        return EXIT_PROGRAM
-
-    if args.plot and args.plot.suffix.lower() not in (".png", ".svg"):
-        raise UsageError(f"--plot writes .png or .svg, not {args.plot.suffix or 'no suffix'}")
-
-    from matrol.robots import DEFAULT_SIMULATOR, create_backend
-    from matrol.runtime.runner import Run, RunOptions
-
-    backend_name = args.backend or DEFAULT_SIMULATOR
-    try:
-        backend = create_backend(
-            backend_name, rate_hz=args.rate, **backend_options(args, backend_name, program)
-        )
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
-    options = RunOptions(
-        max_time=args.max_time,
-        globals=globals_,
-        log_path=args.log,
-        log_every=args.log_every,
+def world_spec(args) -> RunSpec:
+    """The options `run` and `repl` share (_add_world) as a RunSpec without a program."""
+    return RunSpec(
+        backend=args.backend or DEFAULT_BACKEND,
+        scene=args.scene,
         seed=args.seed,
+        cubes=args.cubes,
+        max_force=args.max_force,
+        rate=args.rate,
         camera_rate=args.camera_rate,
         camera_noise=args.camera_noise,
     )
-    if args.plot and options.log_path is None:  # the plot is drawn from the run's log
-        handle, name = tempfile.mkstemp(prefix="matrol-", suffix=".csv")
-        os.close(handle)
-        options.log_path = Path(name)
-        options.log_every = max(1, round(args.rate / PLOT_LOG_HZ))
-    run = Run(program, backend, options)
-    recorder = None
-    view = _run_view(run, args)
+
+
+def spec_from_args(args) -> RunSpec:
+    """`matrol run`'s arguments as a RunSpec (checked by build_run)."""
+    from dataclasses import replace
+
+    def path(p: Path | None) -> str | None:
+        return None if p is None else str(p)
+
+    return replace(
+        world_spec(args),
+        program=str(args.file),
+        view=args.view,
+        set=dict(parse_assignment(s) for s in args.set),
+        max_time=args.max_time,
+        report=path(args.report),
+        log=path(args.log),
+        log_every=args.log_every,
+        plot=path(args.plot),
+        record=path(args.record),
+        record_fps=args.record_fps,
+        record_size=args.record_size,
+        record_inset=args.record_inset,
+    )
+
+
+def cmd_run(args) -> int:
+    from matrol.session import ProgramRefused, build_run
+
+    spec = spec_from_args(args)
     try:
-        if recording is not None:
-            recorder = _start_recorder(run, args.record, recording)
+        session = build_run(spec)
+    except ProgramRefused as exc:
+        _print_diagnostics(exc.diagnostics, exc.sources)
+        return EXIT_PROGRAM
+    sources = session.program.sources
+    if not args.quiet:
+        _print_diagnostics(session.diagnostics, sources)
+    view = _run_view(session, args)
+    try:
         view.start()
-        status = run.execute()
+        session.execute()
     finally:
         view.stop()
-        if recorder is not None:
-            recorder.close()
-        backend.close()
-    if args.report:
-        args.report.write_text(json.dumps(run.report(), indent=2))
-    if args.plot:
-        _write_plot(run, args.plot, options.log_path)
-        if args.log is None:
-            options.log_path.unlink(missing_ok=True)
+    report = session.report
+    run = session.run
+    if run.internal_error is not None and args.debug:
+        raise run.internal_error
+    if spec.plot:
+        from matrol.plot import PlotError
+
+        try:
+            out = session.write_plot()
+        except PlotError as exc:
+            raise UsageError(f"--plot: {exc}") from None
+        except OSError as exc:
+            raise UsageError(f"--plot: cannot write {spec.plot}: {exc.strerror or exc}") from None
+        if not args.quiet:
+            print(f"wrote {out}", file=sys.stderr)
     if run.error is not None:
-        _print_diagnostics([run.error], source, path=str(args.file))
+        _print_diagnostics([run.error], sources)
     if not args.quiet:
         print(
-            f"{args.file}: {status} after {run.backend.time:.3f} s simulated "
-            f"({run.ticks} ticks, {run.wall_time:.2f} s wall) on {backend.name}",
+            f"{args.file}: {report.status} after {report.sim_time_s:.3f} s simulated "
+            f"({report.ticks} ticks, {report.wall_time_s:.2f} s wall) on {report.backend}",
             file=sys.stderr,
         )
-    if recorder is not None and not args.quiet:
-        print(f"wrote {args.record} ({recorder.frames} frames)", file=sys.stderr)
-    if status == "interrupted":
+    if session.recorder is not None and not args.quiet:
+        print(f"wrote {spec.record} ({session.recorder.frames} frames)", file=sys.stderr)
+    if report.status == "interrupted":
         return EXIT_INTERRUPTED
-    return EXIT_OK if status == "ok" else EXIT_PROGRAM
+    return EXIT_OK if report.ok else EXIT_PROGRAM
 
 
-def _check_record(args) -> dict | None:
-    """--record and its options, checked before anything is built: the Recorder's
-    options, or None without --record."""
-    given = {
-        "--record-fps": args.record_fps is not None,
-        "--record-size": args.record_size is not None,
-        "--record-inset": args.record_inset,
-    }
-    if args.record is None:
-        if any(given.values()):
-            raise UsageError(f"{', '.join(f for f, g in given.items() if g)}: only with --record")
-        return None
-    from matrol import record
-
-    fps = record.DEFAULT_FPS if args.record_fps is None else args.record_fps
-    try:
-        size = record.parse_size(args.record_size) if args.record_size else record.DEFAULT_SIZE
-        record.check_request(args.record, fps, size, args.backend or "mujoco")
-    except record.RecordError as exc:
-        raise UsageError(str(exc)) from None
-    return {"fps": fps, "size": size, "inset": args.record_inset}
-
-
-def _start_recorder(run, path: Path, options: dict):
-    from matrol.record import Recorder, RecordError
-
-    try:
-        return Recorder(run, path, **options)
-    except RecordError as exc:
-        raise UsageError(str(exc)) from None
-
-
-def _write_plot(run, path: Path, log_path: Path) -> None:
-    """--plot: joints, speeds, TCP path and tracking error from the run's log, and the
-    servo errors (Fig. 7) when it servoed. matplotlib loads only here."""
-    from matrol.plot import PlotError, plot_log, read_log
-
-    episodes = run.vision.episodes if run.vision is not None else None
-    try:
-        plot_log(read_log(log_path), path, run.backend.model.name, episodes)
-    except PlotError as exc:
-        raise UsageError(f"--plot: {exc}") from None
-    except OSError as exc:
-        raise UsageError(f"cannot write {path}: {exc.strerror or exc}") from None
-
-
-def _run_view(run, args):
+def _run_view(session, args):
     """--trace, a live panel on a terminal, plain progress lines elsewhere, or nothing."""
     from matrol import live
-    from matrol.runtime.runner import chain_hooks
 
     if args.trace:
-        run.interpreter.trace = live.Trace(run)
+        session.interpreter.trace = live.Trace(session.run)
         return _NoView()
     if args.quiet:
         return _NoView()
-    view = live.LiveView(run) if sys.stderr.isatty() else live.ProgressLines(run)
-    # Join the hook already there (the wrist camera's tracker ticks through it).
-    run.scheduler.after_tick = chain_hooks(run.scheduler.after_tick, view.after_tick)
+    view = live.LiveView(session.run) if sys.stderr.isatty() else live.ProgressLines(session.run)
+    session.scheduler.add_hook(view.after_tick)
     return view
 
 
@@ -603,6 +431,8 @@ def cmd_plot(args) -> int:
     out = args.output or args.log.with_suffix(".png")
     try:
         plot_log(read_log(args.log), out)
+    except OSError as exc:
+        raise UsageError(f"cannot write {out}: {exc.strerror or exc}") from None
     except PlotError as exc:
         raise UsageError(str(exc)) from None
     print(f"wrote {out}", file=sys.stderr)
@@ -614,17 +444,14 @@ def cmd_plot(args) -> int:
 
 def cmd_repl(args) -> int:
     from matrol.repl import ReplSession, run_prompt
-    from matrol.robots import DEFAULT_SIMULATOR, create_backend
+    from matrol.session.spec import check
 
-    if not args.rate > 0:
-        raise UsageError(f"--rate must be positive, got {args.rate:g}")
+    spec = world_spec(args)
+    check(spec)  # the options first: a bad one is a usage error even off a terminal
     if not sys.stdin.isatty():
         raise UsageError("the REPL needs a terminal; to run a file use `matrol run FILE`")
+    session = ReplSession(spec, realtime=not args.fast)
     try:
-        backend = create_backend(args.backend or DEFAULT_SIMULATOR, rate_hz=args.rate)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
-    try:
-        return run_prompt(ReplSession(backend, realtime=not args.fast), args.history)
+        return run_prompt(session, args.history)
     finally:
-        backend.close()
+        session.close()

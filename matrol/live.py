@@ -3,12 +3,15 @@
 On a terminal: a live panel (rich) with the current line, simulated time, TCP pose,
 servo errors and gripper, redrawn about ten times a second of wall time. Elsewhere:
 a plain progress line every second of simulated time. `--trace` prints each
-executed statement with its time instead. All of it hangs on the scheduler's
-after_tick hook (or the interpreter's trace hook) and costs nothing when off.
+executed statement with its time instead. All of it hangs on the scheduler's tick hooks
+(or the interpreter's trace hook), reads the tick's state (matrol.runtime.scheduler.
+TickState) and costs nothing when off. A statement of an INCLUDEd file is shown under
+that file's path and line, with its own text.
 """
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from typing import TextIO
@@ -16,6 +19,7 @@ from typing import TextIO
 from matrol.motion.pose import pose_to_frame
 from matrol.runtime.interpreter import Op
 from matrol.runtime.runner import Run
+from matrol.runtime.scheduler import TickState
 
 REFRESH_S = 0.1
 CHECK_EVERY_TICKS = 25
@@ -26,18 +30,11 @@ def _pose(values) -> str:
     return "[" + " ".join(f"{v:+.3f}" for v in values) + "]"
 
 
-def _source_line(run: Run, line: int) -> str:
-    lines = run.program.source.splitlines()
-    return lines[line - 1].strip() if 1 <= line <= len(lines) else ""
-
-
-def _servo_errors(run: Run) -> str:
-    ns = run.namespace
-    ex, ey = ns.get("ex"), ns.get("ey")
-    try:
-        return f"{float(ex) * 1000:.1f} mm, {float(ey) * 57.29578:.1f} deg"
-    except (TypeError, ValueError):
+def servo_errors(state: TickState) -> str:
+    """The servo's last errors in mm and deg, or "-" while nothing is servoed."""
+    if math.isnan(state.servo_pos_err):
         return "-"
+    return f"{state.servo_pos_err * 1000:.1f} mm, {math.degrees(state.servo_ori_err):.1f} deg"
 
 
 class LiveView:
@@ -50,34 +47,31 @@ class LiveView:
         self.run = run
         self._console = Console(file=sys.stderr if stream is None else stream)
         self._live = Live(console=self._console, auto_refresh=False, transient=True)
-        self._ticks = 0
         self._last = 0.0
 
-    def _render(self):
+    @staticmethod
+    def _render(state: TickState):
         from rich.table import Table
 
-        run = self.run
-        b = run.backend
         table = Table.grid(padding=(0, 2))
         table.add_column(style="bold cyan")
         table.add_column()
-        line = run.interpreter.line
-        table.add_row("program", f"{run.program.path}:{line}  {_source_line(run, line)}")
-        table.add_row("time", f"{b.time:8.3f} s simulated   {run.scheduler.ticks} ticks")
-        table.add_row("tcp", _pose(pose_to_frame(run.arm.here())))
-        table.add_row("target", _pose(pose_to_frame(run.arm.x_d)))
-        table.add_row("servo", _servo_errors(run))
-        table.add_row("gripper", "open" if b.gripper >= 0.5 else "closed")
+        span = state.span
+        table.add_row("program", f"{span.path}:{span.line}  {state.text}")
+        table.add_row("time", f"{state.t:8.3f} s simulated   {state.tick} ticks")
+        table.add_row("tcp", _pose(pose_to_frame(state.tcp)))
+        table.add_row("target", _pose(pose_to_frame(state.target)))
+        table.add_row("servo", servo_errors(state))
+        table.add_row("gripper", "open" if state.gripper >= 0.5 else "closed")
         return table
 
-    def after_tick(self) -> None:
-        self._ticks += 1
-        if self._ticks % CHECK_EVERY_TICKS:
+    def after_tick(self, state: TickState) -> None:
+        if state.tick % CHECK_EVERY_TICKS:
             return
         now = time.perf_counter()
         if now - self._last >= REFRESH_S:
             self._last = now
-            self._live.update(self._render(), refresh=True)
+            self._live.update(self._render(state), refresh=True)
 
     def start(self) -> None:
         self._live.start()
@@ -95,15 +89,15 @@ class ProgressLines:
         self.stream = sys.stderr if stream is None else stream
         self._next = PROGRESS_EVERY_S
 
-    def after_tick(self) -> None:
-        t = self.run.backend.time
+    def after_tick(self, state: TickState) -> None:
+        t = state.t
         if t < self._next:
             return
         self._next += PROGRESS_EVERY_S
-        run = self.run
+        span = state.span
         print(
-            f"t={t:7.3f}s line {run.interpreter.line:4d} tcp {_pose(run.arm.here()[:3])} "
-            f"gripper {run.backend.gripper:g}",
+            f"t={t:7.3f}s {span.path}:{span.line} tcp {_pose(state.tcp[:3])} "
+            f"gripper {state.gripper:g}",
             file=self.stream,
             flush=True,
         )
@@ -125,8 +119,8 @@ class Trace:
 
     def __call__(self, op: Op) -> None:
         run = self.run
-        line = op.span.line
+        span = op.span
         print(
-            f"{run.backend.time:9.3f}s  {op.span.path}:{line}  {_source_line(run, line)}",
+            f"{run.backend.time:9.3f}s  {span.path}:{span.line}  {run.program.line_text(span)}",
             file=self.stream,
         )

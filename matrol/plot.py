@@ -23,30 +23,40 @@ class PlotError(ValueError):
 
 
 def read_log(path: Path) -> dict[str, np.ndarray]:
-    """The columns of a run log, as float arrays keyed by header name."""
+    """The numeric columns of a run log as float arrays keyed by header name (an empty
+    cell, a servo error while nothing was servoed, is NaN), and under "robot" the robot
+    model its first line names (matrol.session.log; "pa10" for a log without it)."""
+    from matrol.session.log import header_fields
+
     try:
         with open(path, newline="") as f:
+            first = f.readline()
+            about = header_fields(first)
+            if not about:
+                f.seek(0)
             rows = list(csv.reader(f))
-    except OSError as exc:
-        raise PlotError(f"cannot read {path}: {exc.strerror or exc}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise PlotError(f"cannot read {path}: {getattr(exc, 'strerror', None) or exc}") from None
     if len(rows) < 2:
         raise PlotError(f"{path} has no logged ticks")
     header, body = rows[0], rows[1:]
     needed = {"t", "q1", "qd1", "tcp_x", "des_x"}
     if not needed <= set(header):
         raise PlotError(f"{path} is not a matrol run log (columns {sorted(needed)} missing)")
+    numeric = [i for i, name in enumerate(header) if name != "file"]
     try:
-        data = np.array(body, dtype=float)
-    except ValueError:
-        raise PlotError(f"{path} has non-numeric values") from None
-    return {name: data[:, i] for i, name in enumerate(header)}
+        data = np.array([[float(row[i]) if row[i] else np.nan for i in numeric] for row in body])
+    except (ValueError, IndexError):
+        raise PlotError(f"{path} has non-numeric values or short rows") from None
+    log = {header[i]: data[:, k] for k, i in enumerate(numeric)}
+    log["robot"] = about.get("robot", "pa10")
+    return log
 
 
-def plot_log(
-    log: dict[str, np.ndarray], out: Path, robot: str = "pa10", servo_episodes=None
-) -> Path:
-    """Draw the four panels of a run log into `out` (.png or .svg); with servo episodes
-    (matrol.vision.session.Episode) a third row holds the paper's Fig. 7."""
+def plot_log(log: dict, out: Path, servo_episodes=None) -> Path:
+    """Draw the four panels of a run log (read_log) into `out` (.png or .svg), for the
+    robot the log names; with servo episodes (matrol.vision.session.Episode) a third row
+    holds the paper's Fig. 7."""
     if out.suffix.lower() not in FORMATS:
         raise PlotError(f"plot format {out.suffix or '(none)'} not supported; use .png or .svg")
     import matplotlib
@@ -54,8 +64,12 @@ def plot_log(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from matrol.resources import model_path
     from matrol.robots.model import RobotModel
 
+    robot = log["robot"]
+    if not (robot.isidentifier() and model_path(robot).is_file()):
+        raise PlotError(f"the log names robot {robot!r}, and matrol has no model of that name")
     model = RobotModel.load(robot)
     t = log["t"]
     n = model.nq

@@ -1,7 +1,7 @@
 """`matrol run --record FILE.mp4|.gif`: a video of a run, rendered offscreen.
 
-A `Recorder` hangs on the scheduler's after-tick hook (composed with whatever hook is
-there: the wrist camera's tracker, the progress view, the CSV log). Every 1/fps seconds
+A `Recorder` is one of the scheduler's tick hooks (beside the wrist camera's tracker,
+the progress view, the CSV log). Every 1/fps seconds
 of *simulated* time it renders one frame from a fixed scene camera, so the video plays
 at the speed of the simulated robot whatever the render cost. Frame k shows the state
 at t >= k / fps (frame 0 the state before the first tick), so a run of T seconds gives
@@ -13,9 +13,10 @@ SCENE_CAMERA's lookat, distance, azimuth and elevation give a view from the robo
 right (the camera stands at -y, a little toward +x, and looks across) that shows the
 arm, the cube table along -x and the drop shelf of the default scene, and the bench of
 scene "placed" along +x, whole. Sites (the TCP marker) are hidden, as in the wrist
-camera. On each frame: the simulated time and the current program line (cv2.putText),
-and with `inset=True` the wrist camera's picture (backend.render_wrist_camera()) at a
-quarter of the frame's width in the top right corner.
+camera. On each frame: the simulated time and the statement running, as `file:line:
+text` in its own file (cv2.putText), and with `inset=True` the wrist camera's picture
+(backend.render_wrist_camera()) at a quarter of the frame's width in the top right
+corner.
 
 Output: .mp4 through cv2.VideoWriter (fourcc mp4v), streamed to disk frame by frame;
 .gif through Pillow (optimize, loop=0), whose frames are held in memory until the end,
@@ -103,10 +104,14 @@ class Recorder:
     ) -> None:
         import mujoco
 
-        from matrol.runtime.runner import chain_hooks
+        from matrol.robots.backend import MujocoScene, WristCamera
 
         path = Path(path)
         check_request(path, fps, size, run.backend.name)
+        if not isinstance(run.backend, MujocoScene) or (
+            inset and not isinstance(run.backend, WristCamera)
+        ):
+            raise RecordError(f"--record: the {run.backend.name} backend has no scene to film")
         self.path = path
         self.fps = float(fps)
         self.frames = 0
@@ -115,7 +120,6 @@ class Recorder:
         self._backend = backend = run.backend
         self._gif = path.suffix.lower() == ".gif"
         self._closed = False
-        self._lines = run.program.source.splitlines()
         w, h = size
         m = backend.mj_model
         # The offscreen buffer bounds every renderer of the model: widen it if need be.
@@ -171,12 +175,11 @@ class Recorder:
             raise
         self._next = 0  # index of the next frame due
         self._add_frames()  # frame 0: the state before the first tick
-        sched = run.scheduler
-        sched.after_tick = chain_hooks(sched.after_tick, self.after_tick)
+        run.scheduler.add_hook(self.after_tick)
 
     # --- the hook ------------------------------------------------------------------------
 
-    def after_tick(self) -> None:
+    def after_tick(self, state) -> None:
         if not self._closed and self._backend.time * self.fps >= self._next - 1e-6:
             self._add_frames()
 
@@ -228,11 +231,16 @@ class Recorder:
             cv2.rectangle(rgb, (x0 - 1, y0 - 1), (x0 + iw, y0 + ih), (255, 255, 255), 1)
             rgb[y0 : y0 + ih, x0 : x0 + iw] = small
         out = rgb if self._gif else cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR, dst=self._bgr)
-        line = self._run.interpreter.line
-        text = self._lines[line - 1].strip() if 1 <= line <= len(self._lines) else ""
         self._text(out, f"t = {b.time:.2f} s", MARGIN, MARGIN + round(14 * h / 480))
-        self._text(out, f"{line}: {text}" if line else "", MARGIN, h - MARGIN)
+        self._text(out, self.caption(), MARGIN, h - MARGIN)
         return out
+
+    def caption(self) -> str:
+        """The statement running, `file:line: text`, in its own file ("" before the first)."""
+        span = self._run.interpreter.span
+        if not span.line:
+            return ""
+        return f"{span.path}:{span.line}: {self._run.program.line_text(span)}"
 
     def _text(self, img: NDArray[np.uint8], text: str, x: int, y: int) -> None:
         import cv2

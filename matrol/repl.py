@@ -1,11 +1,14 @@
 """`matrol repl`: type MatRoL, watch the robot move.
 
-`ReplSession` is the engine: one live robot (backend + arm) and one namespace, on
-which every input runs at once as a small program that shares the frames, GLOBALs
-and variables of the inputs before it. Procedures loaded with `:load FILE` stay
-callable with GOSUB. The simulated clock is paced to the wall clock (unless
-`realtime=False`), so a MOVE takes as long as it would on the robot and Ctrl-C can
-interrupt it: the arm brakes smoothly and the session goes on.
+`ReplSession` is the engine. It builds its world as `matrol run` does, through the
+composition root (`matrol.session.build_run` of a RunSpec with an empty program): the
+same backend and scene, the wrist camera and every vision builtin on mujoco. Then every
+input runs at once, as a small program on that one live robot (`Run.load`), sharing the
+frames, GLOBALs and variables of the inputs before it; `:run FILE` runs a whole program
+so. Procedures loaded with `:load FILE` stay callable with GOSUB. The simulated clock is
+paced to the wall clock by a tick hook (unless `realtime=False`), so a MOVE takes as long
+as it would on the robot and Ctrl-C can interrupt it: the arm brakes smoothly (the run's
+own stop) and the session goes on.
 
 `run_prompt` is the terminal front end (prompt_toolkit): history, completion of
 keywords, frames, labels and variables, MatRoL highlighting, and multi-line blocks
@@ -15,6 +18,7 @@ continuation prompt.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -23,10 +27,9 @@ from matrol.language import ast
 from matrol.language.diagnostics import Diagnostic, MatrolError
 from matrol.language.loader import load_program
 from matrol.language.parser import KEYWORDS, parse
-from matrol.motion.arm import Arm
 from matrol.motion.pose import pose_to_frame
-from matrol.runtime.builtins import make_namespace
-from matrol.runtime.interpreter import Interpreter, ProgramError
+from matrol.runtime.interpreter import Interpreter
+from matrol.session import RunSpec, build_run
 
 HELP = """\
 Type MatRoL statements; each runs at once on the robot. Blocks (REPEAT ... UNTIL,
@@ -34,15 +37,29 @@ IF ... ENDIF, FOR ... NEXT) continue until closed; a `!` line ending in `:` star
 Python block that ends with an empty line. Ctrl-C stops a motion; Ctrl-D quits.
 
   :help          this text
-  :state         time, joints, TCP pose, gripper, speed settings
+  :state         time, joints, TCP pose, gripper, speed settings, servo errors
   :frames        the frames defined so far
   :load FILE     make FILE's procedures (LABEL ... RETURN) callable with GOSUB
   :run FILE      run FILE on this robot, sharing frames and variables
-  :reset         robot back to its start posture, frames and variables cleared
+  :reset         a new robot and cell as at the start, frames and variables cleared
   :quit          leave (also Ctrl-D)
 """
 
-STOP_TIMEOUT_S = 3.0
+
+class _Pace:
+    """A tick hook that holds simulated time back to the wall clock (from `restart`)."""
+
+    def __init__(self) -> None:
+        self.restart(0.0)
+
+    def restart(self, t_sim: float) -> None:
+        self._t_sim = t_sim
+        self._t_wall = time.perf_counter()
+
+    def __call__(self, state) -> None:
+        ahead = (state.t - self._t_sim) - (time.perf_counter() - self._t_wall)
+        if ahead > 0.005:
+            time.sleep(ahead)
 
 
 class ReplSession:
@@ -50,24 +67,52 @@ class ReplSession:
 
     def __init__(
         self,
-        backend,
+        spec: RunSpec | None = None,
         realtime: bool = True,
         out: Callable[[str], None] = print,
     ) -> None:
-        self.backend = backend
+        """`spec` names the robot and its cell (its program and outputs are ignored); a
+        UsageError for a bad one comes from here, before the prompt."""
+        from dataclasses import replace
+
+        base = spec or RunSpec()
+        self.spec = replace(base, program="<repl>", source="", includes={}, report=None,
+                            log=None, plot=None, record=None, max_time=None)  # fmt: skip
         self.realtime = realtime
         self.out = out
-        self._q_start = backend.q.copy()  # the scene's start posture (not always home)
-        self._reset_state()
+        self.session = None
+        self._start()
 
-    def _reset_state(self) -> None:
-        self.backend.reset(self._q_start)
-        self.arm = Arm(self.backend)
-        self.namespace = make_namespace(self.arm)
-        self.frames: dict = {}
-        self.global_names: list[str] = []
+    def _start(self) -> None:
+        if self.session is not None:
+            self.session.close()
+        self.session = build_run(self.spec, lint=False)
+        self.run = self.session.run
+        self._pace = _Pace() if self.realtime else None
+        if self._pace is not None:
+            self.run.scheduler.add_hook(self._pace)
         self.library: list[ast.Stmt] = []  # procedures from :load
+        self._library_sources: dict[str, str] = {}
         self.count = 0
+
+    @property
+    def backend(self):
+        return self.run.backend
+
+    @property
+    def arm(self):
+        return self.run.arm
+
+    @property
+    def namespace(self) -> dict:
+        return self.run.namespace
+
+    @property
+    def frames(self) -> dict:
+        return self.run.interpreter.frames
+
+    def close(self) -> None:
+        self.session.close()
 
     # --- input ------------------------------------------------------------------------
 
@@ -99,10 +144,12 @@ class ReplSession:
         if stripped.startswith(":"):
             return self._meta(stripped)
         self.count += 1
+        program_name = f"<repl {self.count}>"
         try:
-            program = parse(text + "\n", f"<repl {self.count}>")
+            program = parse(text + "\n", program_name)
+            program.sources[program_name] = program.source
         except MatrolError as exc:
-            self._print_diags(exc.diagnostics, exc.source)
+            self._print_diags(exc.diagnostics, {program_name: exc.source})
             return True
         self.run_program(program)
         return True
@@ -110,42 +157,27 @@ class ReplSession:
     # --- running ----------------------------------------------------------------------
 
     def run_program(self, program: ast.Program) -> str:
-        """Run `program` (plus the :load-ed procedures) to its end on the live robot."""
+        """Run `program` (plus the :load-ed procedures) to its end on the live robot: the
+        status, "ok", "error" or "interrupted"; an error is printed at its line."""
         if self.library:
             end = ast.EndStmt(ast.Span(program.path, 1, 1, 1, 1))
             program.body = [*program.body, end, *self.library]
-        interp = Interpreter(program, self.arm, self.namespace, self.frames, self.global_names)
-        coroutine = interp.run()
-        backend = self.backend
-        t_wall = time.perf_counter()
-        t_sim = backend.time
+        previous = self.run.interpreter
         try:
-            while True:
-                try:
-                    next(coroutine)
-                except StopIteration:
-                    break
-                self.arm.tick()
-                if self.realtime:
-                    ahead = (backend.time - t_sim) - (time.perf_counter() - t_wall)
-                    if ahead > 0.005:
-                        time.sleep(ahead)
-            return "ok"
-        except ProgramError as exc:
-            self._stop()
-            self._print_diags([exc.diagnostic], program.source)
+            interp = Interpreter(program, self.arm, self.namespace, previous.frames,
+                                 previous.global_names)  # fmt: skip
+        except MatrolError as exc:
+            self._print_diags(exc.diagnostics, program.sources)
             return "error"
-        except KeyboardInterrupt:
-            self._stop()
+        self.run.load(interp)
+        if self._pace is not None:
+            self._pace.restart(self.backend.time)
+        status = self.run.execute()
+        if self.run.error is not None:
+            self._print_diags([self.run.error], program.sources)
+        elif status == "interrupted":
             self.out("interrupted: the robot braked to a stop")
-            return "interrupted"
-
-    def _stop(self) -> None:
-        self.arm.stop()
-        end = self.backend.time + STOP_TIMEOUT_S
-        while self.arm.busy and self.backend.time < end:
-            self.arm.tick()
-        self.arm.hold_here()
+        return status
 
     # --- meta-commands ----------------------------------------------------------------
 
@@ -170,16 +202,18 @@ class ReplSession:
             try:
                 program = load_program(Path(arg).expanduser())
             except MatrolError as exc:
-                self._print_diags(exc.diagnostics, exc.source)
+                d = exc.diagnostics[0] if exc.diagnostics else None
+                self._print_diags(exc.diagnostics, {d.span.path: exc.source} if d else {})
                 return True
             if cmd == ":load":
                 self.library.extend(program.body)
+                self._library_sources.update(program.sources)
                 labels = [s.name for s in program.body if isinstance(s, ast.Label)]
                 self.out(f"loaded {arg}: " + (", ".join(labels) or "no labels"))
             else:
                 self.out(f"{arg}: {self.run_program(program)}")
         elif cmd == ":reset":
-            self._reset_state()
+            self._start()
             self.out("robot back at its start; frames and variables cleared")
         else:
             self.out(f"unknown command {cmd}; :help lists them")
@@ -188,13 +222,20 @@ class ReplSession:
     def state(self) -> str:
         b, arm = self.backend, self.arm
         tcp = pose_to_frame(arm.here())
-        return (
+        text = (
             f"t = {b.time:.3f} s   backend {b.name}\n"
             f"q   = [{' '.join(f'{v:+.3f}' for v in b.q)}] rad\n"
             f"tcp = [{' '.join(f'{v:+.4f}' for v in tcp)}]\n"
             f"gripper {b.gripper:g}   SPEED {arm.speed:g}   ACC {arm.acc:g}   "
             f"TRAJECTORY {arm.interpolation} {arm.timing}   FORCE {'on' if arm.force_on else 'off'}"
         )
+        vision = self.run.vision
+        errors = None if vision is None else vision.last_errors()
+        if errors is not None:
+            ex, ey = errors
+            text += (f"\nservo {vision.episode.pattern}: {ex * 1000:.1f} mm, "
+                     f"{math.degrees(ey):.1f} deg")  # fmt: skip
+        return text
 
     def completions(self) -> list[str]:
         """Words the prompt offers: keywords, frames, labels, variables, builtins."""
@@ -205,9 +246,10 @@ class ReplSession:
         names |= {":help", ":state", ":frames", ":load", ":run", ":reset", ":quit"}
         return sorted(names)
 
-    def _print_diags(self, diagnostics: list[Diagnostic], source: str | None) -> None:
+    def _print_diags(self, diagnostics: list[Diagnostic], sources: dict[str, str]) -> None:
         for d in diagnostics:
-            self.out(d.render(source))
+            text = sources.get(d.span.path, self._library_sources.get(d.span.path))
+            self.out(d.render(text))
 
 
 def run_prompt(session: ReplSession, history: Path | None = None) -> int:
