@@ -70,8 +70,12 @@ def test_run_end_to_end_with_report_log_set_rate_and_max_time(tmp_path):
     assert report["frames"]["1"] == pytest.approx([0.5, 0, 0.8, 0.70710678, 0, -0.70710678, 0])
     assert report["sim_time_s"] < 5
     with (tmp_path / "l.csv").open(newline="") as f:
+        about = f.readline()
         rows = list(csv.reader(f))
-    assert rows[0][:3] == ["t", "line", "q1"] and rows[0][-1] == "gripper"
+    assert about.split() == ["#", "matrol", "log:", "robot=pa10", "backend=kinematic",
+                             "rate_hz=500", "program=prog.mrl"]  # fmt: skip
+    assert rows[0][:4] == ["t", "file", "line", "q1"] and rows[0][-1] == "servo_ori_err"
+    assert {r[1] for r in rows[1:]} == {"prog.mrl"}
     assert len(rows) - 1 == report["ticks"]
     assert float(rows[2][0]) - float(rows[1][0]) == pytest.approx(0.002)
 
@@ -166,7 +170,11 @@ def test_run_refuses_a_program_with_lint_errors(tmp_path, capsys):
     report = tmp_path / "r.json"
     assert main(["run", str(path), "--backend", "kinematic", "--report", str(report)]) == 1
     assert "error[E104]" in capsys.readouterr().err
-    assert not report.exists()
+    data = json.loads(report.read_text())  # the report of a refusal: nothing ran
+    assert data["status"] == "error" and data["error"]["kind"] == "lint"
+    assert data["error"]["code"] == "E104" and data["error"]["line"] == 1
+    assert [d["code"] for d in data["diagnostics"]] == ["E104"]
+    assert data["ticks"] == 0 and data["final"] is None
 
 
 def test_set_reads_matrol_constants_and_text(tmp_path):
@@ -183,7 +191,7 @@ def test_set_reads_matrol_constants_and_text(tmp_path):
     ("args", "message"),
     [
         (["run", "missing.mrl", "--backend", "kinematic"], "cannot read"),
-        (["run", "{p}", "--backend", "kinematic", "--rate", "0"], "--rate must be positive"),
+        (["run", "{p}", "--backend", "kinematic", "--rate", "0"], "--rate must be a control rate"),
         (["run", "{p}", "--backend", "kinematic", "--log-every", "0"], "--log-every"),
         (["run", "{p}", "--set", "novalue"], "--set needs NAME=VALUE"),
         (["lint", "missing.mrl"], "cannot read"),
@@ -275,29 +283,27 @@ def test_lint_json_format_fields(tmp_path):
 # ---- the scene a program states for itself ---------------------------------------------------
 
 
-def _scene_args(*extra: str):
-    from matrol.cli import build_parser
-
-    return build_parser().parse_args(["run", "p.mrl", *extra])
-
-
 def test_a_program_states_its_scene_and_the_command_line_wins():
-    from matrol.cli import backend_options
     from matrol.language.parser import parse
+    from matrol.session import RunSpec
+    from matrol.session.build import backend_options
+
+    def options(backend="mujoco", **given):
+        return backend_options(RunSpec(program="p.mrl", backend=backend, **given), program)
 
     program = parse("% the word game\n% matrol run: --scene word --cubes ROBOTX\nx = 1\n", "p.mrl")
-    assert backend_options(_scene_args(), "mujoco", program)["scene"] == "word"
-    assert backend_options(_scene_args(), "mujoco", program)["cubes"] == "ROBOTX"
-    assert backend_options(_scene_args("--cubes", "AB"), "mujoco", program)["cubes"] == "AB"
-    given = backend_options(_scene_args("--scene", "default"), "mujoco", program)
+    assert options()["scene"] == "word"
+    assert options()["cubes"] == "ROBOTX"
+    assert options(cubes="AB")["cubes"] == "AB"
+    given = options(scene="default")
     assert given["scene"] == "default" and "cubes" not in given  # the stated cubes were for word
-    assert backend_options(_scene_args(), "kinematic", program) == {}  # a default for the simulator
-    late = parse("x = 1\n% matrol run: --scene word\n", "p.mrl")  # not a leading comment
-    assert "scene" not in backend_options(_scene_args(), "mujoco", late)
+    assert options("kinematic") == {}  # a default for the simulator
+    program = parse("x = 1\n% matrol run: --scene word\n", "p.mrl")  # not a leading comment
+    assert "scene" not in options()
 
 
 def test_a_stated_option_that_is_not_a_scene_option_is_a_usage_error(tmp_path, capsys):
     path = write(tmp_path, "p.mrl", "% matrol run: --scene word --max-force 5\nx = 1\n")
     assert main(["run", str(path), "--sim"]) == 2
     err = capsys.readouterr().err
-    assert f"{path}:1: a program may state --scene and --cubes only, not '--max-force'" in err
+    assert f"{path}:1: a program may state --scene, --cubes and --start only, not '--max-force'" in err

@@ -14,7 +14,6 @@ import pytest
 
 from matrol import resources
 from matrol.language.lint import lint_source
-from matrol.language.loader import load_program
 from matrol.outcomes import word_row
 
 PROGRAM = resources.data_dir("programs") / "compose_word.mrl"
@@ -22,14 +21,12 @@ SEEDS = range(int(os.environ.get("MATROL_SEEDS", "3")))
 
 
 def _run(word: str | None, cubes: str, seed: int = 0, max_time: float = 400.0):
-    from matrol.robots import create_backend
-    from matrol.runtime.runner import Run, RunOptions
+    from matrol.session import RunSpec, build_run
 
-    backend = create_backend("mujoco", scene="word", seed=seed, cubes=cubes)
-    q0 = backend.q.copy()
     given = {} if word is None else {"word": word}
-    options = RunOptions(seed=seed, max_time=max_time, globals=given)
-    run = Run(load_program(PROGRAM), backend, options)
+    run = build_run(RunSpec(program=str(PROGRAM), scene="word", seed=seed, cubes=cubes,
+                            max_time=max_time, set=given))  # fmt: skip
+    q0 = run.backend.q.copy()
     run.execute()
     return run, q0
 
@@ -61,5 +58,5 @@ def test_the_word_is_composed(seed):
     cubes = bench_compose.scene_letters(word, seed)
     run, _ = _run(word, cubes, seed)
     assert run.status == "ok", run.error
-    row = word_row(word, run.report()["objects"])
+    row = word_row(word, run.report.objects)
     assert row.ok, row.why

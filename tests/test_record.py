@@ -135,8 +135,8 @@ def test_gif_stops_at_its_frame_cap_and_says_so(tmp_path, monkeypatch, capsys):
     assert f"wrote {out} (5 frames)" in err
 
 
-def test_the_existing_after_tick_hook_still_runs(tmp_path):
-    """The Recorder joins the scheduler's hook instead of replacing it."""
+def test_the_existing_tick_hook_still_runs(tmp_path):
+    """The Recorder joins the scheduler's hooks instead of replacing them."""
     from matrol.language.loader import load_program
     from matrol.robots import create_backend
     from matrol.runtime.runner import Run
@@ -144,7 +144,7 @@ def test_the_existing_after_tick_hook_still_runs(tmp_path):
     backend = create_backend("mujoco", scene="empty")
     run = Run(load_program(write(tmp_path), PROGRAM), backend)
     calls = []
-    run.scheduler.after_tick = lambda: calls.append(backend.time)
+    run.scheduler.add_hook(lambda state: calls.append(state.t))
     rec = record.Recorder(run, tmp_path / "hook.mp4", fps=FPS, size=(W, H))
     try:
         assert run.execute() == "ok"
@@ -161,7 +161,7 @@ def test_the_existing_after_tick_hook_still_runs(tmp_path):
         (["--record", "{tmp}/v.avi"], "is neither .mp4 nor .gif"),
         (
             ["--backend", "kinematic", "--record", "{tmp}/v.mp4"],
-            "the kinematic backend has no scene",
+            "only the mujoco backend has a scene to set up or film",
         ),
         (["--record", "{tmp}/v.mp4", "--record-size", "161x120"], "mp4 needs an even width"),
         (["--record", "{tmp}/v.mp4", "--record-size", "big"], "--record-size needs WxH"),

@@ -6,12 +6,13 @@ from __future__ import annotations
 import re
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from matrol.repl import ReplSession
-from matrol.robots import create_backend
+from matrol.session import RunSpec, UsageError
 
 pexpect = pytest.importorskip("pexpect")
 
@@ -90,7 +91,7 @@ def test_a_session_typed_at_the_prompt(repl) -> None:
 
 def test_the_engine_shares_state_between_inputs() -> None:
     out: list[str] = []
-    session = ReplSession(create_backend("kinematic"), realtime=False, out=out.append)
+    session = ReplSession(RunSpec(backend="kinematic"), realtime=False, out=out.append)
     session.handle("GLOBAL g")
     session.handle("g = [1 2 3]")
     session.handle("FRAME home = HERE")
@@ -126,9 +127,71 @@ def test_load_makes_procedures_callable(tmp_path) -> None:
     lib = tmp_path / "lib.mrl"
     lib.write_text("LABEL twice\n! z = z * 2\nRETURN\n")
     out: list[str] = []
-    session = ReplSession(create_backend("kinematic"), realtime=False, out=out.append)
+    session = ReplSession(RunSpec(backend="kinematic"), realtime=False, out=out.append)
     session.handle(f":load {lib}")
     assert out[-1] == f"loaded {lib}: twice"
     session.handle("z = 21")
     session.handle("GOSUB twice")
     assert session.namespace["z"] == 42
+
+
+LISTING = Path(__file__).resolve().parents[1] / "programs" / "visual_servo.mrl"
+
+
+@pytest.mark.slow
+def test_the_repl_servos_with_the_camera_and_runs_the_listing(tmp_path) -> None:
+    """The REPL builds its world as `matrol run` does: on mujoco it has the wrist camera
+    and the vision builtins. Typed as the listing's first lines, the servo tracks cube A
+    and `:state` shows its error; after `:reset`, `:run` of the listing ends ok."""
+    child = pexpect.spawn(
+        sys.executable,
+        ["-m", "matrol", "repl", "--sim", "--fast", "--seed", "1",
+         "--history", str(tmp_path / "h")],
+        encoding="utf-8", timeout=240, dimensions=(40, 160),
+        env={"TERM": "xterm", "PATH": "/usr/bin:/bin", "HOME": str(tmp_path),
+             "MUJOCO_GL": "egl"},
+    )  # fmt: skip
+    try:
+        child.expect(PROMPT)
+        for line in ("FRAME 1 = [0.0, 0.0, 1.1, 0.707, 0, 0.707, 0]", "! atks('A')", "MOVE 1",
+                     "! t0 = robot.time"):  # fmt: skip
+            child.sendline(line)
+            child.expect(PROMPT)
+        child.sendline("REPEAT\n! [xc,ex,ey] = vsm_Rot(atk_pos,atk_rot)\nUNTIL robot.time > t0 + 2")
+        child.expect(PROMPT)
+        child.sendline(":state")
+        child.expect(r"servo A: (\d+\.\d) mm, (\d+\.\d) deg")
+        assert float(child.match.group(1)) < 6.0 and float(child.match.group(2)) < 6.0
+        child.expect(PROMPT)
+        child.sendline(":reset")
+        child.expect(PROMPT)
+        child.sendline(f":run {LISTING}")
+        child.expect(f"{re.escape(str(LISTING))}: ok")
+        child.expect(PROMPT)
+        child.sendline(":quit")
+        child.expect(pexpect.EOF)
+    finally:
+        child.close(force=True)
+
+
+@pytest.mark.slow
+def test_run_in_the_repl_releases_cube_a_at_frame_2() -> None:
+    """`:run programs/visual_servo.mrl` does what `matrol run` does: cube A ends on the
+    drop shelf at FRAME 2 (within 1.5 cm, as bench_listing counts a release)."""
+    from matrol.motion.pose import pose_to_frame
+    from matrol.outcomes import listing_release
+
+    out: list[str] = []
+    repl = ReplSession(RunSpec(seed=1), realtime=False, out=out.append)
+    try:
+        repl.handle(f":run {LISTING}")
+        assert out[-1] == f"{LISTING}: ok", out
+        objects = {k: pose_to_frame(p) for k, p in repl.backend.object_poses().items()}
+        assert listing_release(objects).ok
+    finally:
+        repl.close()
+
+
+def test_a_bad_world_option_is_a_usage_error() -> None:
+    with pytest.raises(UsageError, match="--camera-rate"):
+        ReplSession(RunSpec(backend="kinematic", camera_rate=0.0), realtime=False)

@@ -38,6 +38,7 @@ from matrol.language.loader import load_program
 from matrol.robots.kinematic import KinematicBackend
 from matrol.robots.model import RobotModel
 from matrol.runtime.runner import Run, RunOptions
+from matrol.session.report import of_run
 
 PROGRAMS = Path(__file__).parent / "programs"
 CASES = sorted(PROGRAMS.glob("*.mrl"))
@@ -204,7 +205,7 @@ def test_conformance(path: Path):
         assert load_error.source is not None  # so it renders with the line and a caret
         return
     assert load_error is None, load_error.render()
-    report = run.report()
+    report = of_run(run).to_json()
 
     errors = case.of("error")
     if errors:

@@ -14,6 +14,7 @@ from matrol.robots import create_backend
 from matrol.robots import scene as sc
 from matrol.robots.backend import SafetyStop
 from matrol.runtime.runner import Run, RunOptions
+from matrol.session.report import of_run
 
 SURFACE_TCP_Z = sc.BENCH_TOP + sc.FINGER_TIP_BEYOND_TCP
 DOWN = "0 0 1 0"  # tool z along -z
@@ -23,7 +24,7 @@ def _run(program: str, max_time: float = 10.0, **options) -> tuple[Run, dict]:
     backend = create_backend("mujoco", scene="placed", poses={"A": [0.8, 0.35, 0.325]}, **options)
     run = Run(parse(program, "force.mrl"), backend, RunOptions(max_time=max_time))
     run.execute()
-    return run, run.report()
+    return run, of_run(run).to_json()
 
 
 def _push(force_line: str, depth: float = 0.05) -> str:

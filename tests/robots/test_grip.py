@@ -21,6 +21,7 @@ from matrol.motion.rotations import quat_mul, quat_to_matrix
 from matrol.robots import create_backend
 from matrol.robots import scene as sc
 from matrol.runtime.runner import Run, RunOptions
+from matrol.session.report import of_run
 
 SEEDS = int(os.environ.get("MATROL_SEEDS", "3"))
 SLIP_LIMIT_M = 0.005
@@ -88,7 +89,7 @@ def run_pick(seed: int, interpolation: str = "cartesian") -> dict:
 
     backend.step = measuring_step
     status = run.execute()
-    report = run.report()
+    report = of_run(run).to_json()
     return {
         "status": status,
         "error": report["error"],

@@ -19,6 +19,7 @@ from matrol.robots.backend import Backend
 from matrol.robots.model import RobotModel
 from matrol.robots.mujoco_backend import FORCE_GAIN, MujocoBackend
 from matrol.runtime.runner import Run, RunOptions
+from matrol.session.report import of_run
 
 
 @pytest.fixture(scope="module")
@@ -143,7 +144,7 @@ def test_report_fields(model: RobotModel) -> None:
     b = create_backend("mujoco", seed=4, cubes="ABA")
     run = Run(parse("MOVE HERE + [0 0 -0.02]\n"), b, RunOptions(max_time=5))
     assert run.execute() == "ok"
-    report = run.report()
+    report = of_run(run).to_json()
     json.dumps(report)
     assert report["backend"] == "mujoco"
     assert report["scene"] == {
@@ -206,10 +207,10 @@ APPRO 5, 0.05
     ("args", "message"),
     [
         (["--scene", "moon"], "unknown scene 'moon'"),
-        (["--cubes", "AB?"], "no marker for '?'"),
+        (["--cubes", "AB?"], "--cubes takes letters A to Z, got 'AB?'"),
         (["--cubes", "ABCDEFGHIJKLMNOPQRST"], "no room for 20 cubes"),
         (["--seed", "3", "--cubes", "ABCDEFGHIJKLMNOPQRST"], "with seed 3"),
-        (["--max-force", "-1"], "must be positive"),
+        (["--max-force", "-1"], "--max-force must be a force above 0 N, got -1"),
         (["--backend", "kinematic", "--scene", "placed"], "only the mujoco backend"),
         (["--scene", "empty", "--cubes", "A"], "scene 'empty' has no cubes"),
     ],
@@ -279,12 +280,12 @@ def test_conformance_programs_reach_their_frames_under_physics(model, path: Path
     backend = _backend(model)
     run = Run(load_program(path), backend, RunOptions(max_time=max_time))
     assert run.execute() == "ok", run.error
-    pose = np.array(run.report()["final"]["tcp"])  # a frame, as the header states it
+    pose = np.array(of_run(run).to_json()["final"]["tcp"])  # a frame, as the header states it
     assert np.linalg.norm(pose[:3] - expected[:3]) < 2e-3
     q = expected[3:] / np.linalg.norm(expected[3:])
     angle = 2.0 * np.degrees(np.arccos(min(1.0, abs(float(pose[3:] @ q)))))
     assert angle < 0.5
-    limits = run.report()["limits"]
+    limits = of_run(run).to_json()["limits"]
     assert limits["joint_limit_violations"] == 0
     assert limits["max_joint_speed_ratio"] <= 1.0 + 1e-9
     assert limits["max_measured_joint_speed_ratio"] <= 1.0 + 1e-3

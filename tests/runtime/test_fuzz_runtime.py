@@ -29,6 +29,7 @@ from matrol.language.loader import load_program
 from matrol.robots.kinematic import KinematicBackend
 from matrol.robots.model import RobotModel
 from matrol.runtime.runner import Run, RunOptions
+from matrol.session.report import of_run
 from tests.fuzz_support import fuzz_settings as _fuzz_settings
 from tests.fuzz_support import time_limit
 from tests.language.strategies import any_programs
@@ -79,7 +80,7 @@ def run_pipeline(source: str) -> str:
             run.error.render(source)
         else:
             assert run.error is None
-        report = run.report()
+        report = of_run(run).to_json()
         json.dumps(report, allow_nan=False)  # NaN/inf values are reported as strings
         assert report["status"] == status
         q = run.backend.q

@@ -24,8 +24,9 @@ from matrol.robots.model import RobotModel
 from matrol.runtime import interpreter as interpreter_module
 from matrol.runtime.builtins import make_namespace
 from matrol.runtime.interpreter import Interpreter
-from matrol.runtime.runner import Run, RunOptions
 from matrol.runtime.scheduler import Scheduler, Task
+from matrol.session import Session
+from tests.runs import session
 
 F1 = "[0.5 0 0.8 0.7071 0 -0.7071 0]"
 
@@ -35,12 +36,12 @@ def _model() -> RobotModel:
     return RobotModel.load()
 
 
-def make_run(source: str, **options) -> Run:
+def make_run(source: str, **options) -> Session:
     options.setdefault("max_time", 10.0)
-    return Run(parse(source, "interp.mrl"), KinematicBackend(_model()), RunOptions(**options))
+    return session(source, "interp.mrl", **options)
 
 
-def ticks_until(run: Run, condition, limit: int = 100_000) -> int:
+def ticks_until(run: Session, condition, limit: int = 100_000) -> int:
     """Step the scheduler until condition() holds; return how many ticks it took."""
     for n in range(1, limit + 1):
         run.scheduler.tick()
@@ -236,7 +237,7 @@ def test_report_of_a_good_run_has_issue_2s_fields():
         seed=7,
     )
     assert run.execute() == "ok"
-    report = json.loads(json.dumps(run.report()))  # survives JSON
+    report = json.loads(json.dumps(run.report.to_json()))  # survives JSON
     assert report.keys() >= REPORT_KEYS
     assert report["program"] == "interp.mrl"
     assert (report["status"], report["error"]) == ("ok", None)
@@ -261,7 +262,7 @@ def test_report_of_a_failed_run_carries_the_error():
     """A runtime error fills "error" with its kind, code, message and position."""
     run = make_run("a = 1\n  b = nothing + 1\n")
     assert run.execute() == "error"
-    report = json.loads(json.dumps(run.report()))
+    report = json.loads(json.dumps(run.report.to_json()))
     assert report["status"] == "error"
     assert report["error"] == {
         "kind": "runtime",
@@ -270,6 +271,7 @@ def test_report_of_a_failed_run_carries_the_error():
         "path": "interp.mrl",
         "line": 2,
         "col": 3,
+        "hint": "",
     }
 
 
@@ -277,43 +279,45 @@ def test_report_of_a_time_limit_says_limit():
     """--max-time exceeded: kind "limit", code R003, at the line that was running."""
     run = make_run("LABEL x\nGOTO x\n", max_time=0.05)
     assert run.execute() == "error"
-    err = run.report()["error"]
+    err = run.report.to_json()["error"]
     assert (err["kind"], err["code"], err["line"]) == ("limit", "R003", 2)
-    assert 0.051 <= run.report()["sim_time_s"] < 0.06  # the limit, plus the stop's ticks
+    assert 0.051 <= run.report.sim_time_s < 0.06  # the limit, plus the stop's ticks
 
 
-def test_globals_set_from_options_are_reported():
-    """RunOptions(globals=...) (the CLI's --set) are GLOBALs the program can read."""
-    run = make_run("GLOBAL b\nb = a * 2\n", globals={"a": 3})
+def test_globals_set_from_the_spec_are_reported():
+    """RunSpec.set (the CLI's --set) gives GLOBALs their values before the program starts."""
+    run = make_run("GLOBAL a b\nb = a * 2\n", set={"a": "3"})
     assert run.execute() == "ok"
-    assert run.report()["globals"] == {"a": 3, "b": 6}
+    assert run.report.globals == {"a": 3, "b": 6}
 
 
 # ---- the CSV log -------------------------------------------------------------------------
 
 LOG_HEADER = (
-    ["t", "line"]
+    ["t", "file", "line"]
     + [f"q{i}" for i in range(1, 8)]
     + [f"qd{i}" for i in range(1, 8)]
     + [f"tcp_{c}" for c in ("x", "y", "z", "qw", "qx", "qy", "qz")]
     + [f"des_{c}" for c in ("x", "y", "z", "qw", "qx", "qy", "qz")]
-    + ["fx", "fy", "fz", "tx", "ty", "tz", "gripper"]
+    + ["fx", "fy", "fz", "tx", "ty", "tz", "gripper", "servo_pos_err", "servo_ori_err"]
 )
 
 
 @pytest.mark.parametrize("every", [1, 7, 10])
 def test_csv_log_has_the_columns_and_one_row_every_n_ticks(tmp_path, every):
-    """The header is t, line, q1..q7, qd1..qd7, tcp_*, des_*, fx..tz, gripper; there are
+    """After the comment naming the robot, the header is t, file, line, q1..q7, qd1..qd7,
+    tcp_*, des_*, fx..tz, gripper and the servo errors (empty: nothing servoed); there are
     ticks // N rows, N ticks apart. A row is the state at the start of its tick (when
     the desired pose was sampled), so the first row of N = 1 is t = 0 at home."""
     path = tmp_path / "run.csv"
     run = make_run(
         f"FRAME 1 = {F1}\nSPEED 0.8\nMOVE 1\nGRIP 0\nDELAY 0.01\n",
-        log_path=path,
+        log=str(path),
         log_every=every,
     )
     assert run.execute() == "ok"
     with path.open(newline="") as f:
+        assert f.readline().startswith("# matrol log: robot=pa10 backend=kinematic")
         rows = list(csv.reader(f))
     assert rows[0] == LOG_HEADER
     body = rows[1:]
@@ -323,15 +327,17 @@ def test_csv_log_has_the_columns_and_one_row_every_n_ticks(tmp_path, every):
     t = np.array([float(r[0]) for r in body])
     assert np.allclose(np.diff(t), every * dt)
     assert t[0] == pytest.approx((every - 1) * dt)
-    lines = {int(r[1]) for r in body}
+    assert {r[1] for r in body} == {"interp.mrl"}
+    lines = {int(r[2]) for r in body}
     assert {3, 5} <= lines  # the MOVE and the DELAY lines appear
+    assert {r[-1] for r in body} == {""}
     if every == 1:
-        q0 = np.array([float(x) for x in body[0][2:9]])
+        q0 = np.array([float(x) for x in body[0][3:10]])
         assert np.allclose(q0, run.backend.model.q_home)
         assert t[-1] == pytest.approx(run.backend.time - dt)
-    assert float(body[-1][-1]) == 0.0  # closed by GRIP 0 before the DELAY
-    tcp = np.array([[float(x) for x in r[16:19]] for r in body])
-    des = np.array([[float(x) for x in r[23:26]] for r in body])
+    assert float(body[-1][-3]) == 0.0  # closed by GRIP 0 before the DELAY
+    tcp = np.array([[float(x) for x in r[17:20]] for r in body])
+    des = np.array([[float(x) for x in r[24:27]] for r in body])
     assert tcp[-1] == pytest.approx([0.5, 0.0, 0.8], abs=5e-4)  # it logged the motion
     assert des[-1] == pytest.approx([0.5, 0.0, 0.8], abs=1e-6)
     assert np.ptp(tcp[:, 2]) > 0.05
@@ -340,11 +346,11 @@ def test_csv_log_has_the_columns_and_one_row_every_n_ticks(tmp_path, every):
 def test_csv_log_continues_through_the_brake(tmp_path):
     """After an error the smooth stop is logged too: rows up to the end of the brake."""
     path = tmp_path / "stop.csv"
-    run = make_run(f"FRAME 1 = {F1}\nMOVE 1\n", log_path=path, max_time=0.3)
+    run = make_run(f"FRAME 1 = {F1}\nMOVE 1\n", log=str(path), max_time=0.3)
     assert run.execute() == "error"
     with path.open(newline="") as f:
-        rows = list(csv.reader(f))[1:]
+        rows = list(csv.reader(f))[2:]
     assert len(rows) == run.ticks
     assert float(rows[-1][0]) > 0.31  # the brake ran after the limit
-    qd_last = np.array([float(x) for x in rows[-1][9:16]])
+    qd_last = np.array([float(x) for x in rows[-1][10:17]])
     assert np.abs(qd_last).max() < 0.01

@@ -28,6 +28,7 @@ from matrol.robots.kinematic import KinematicBackend
 from matrol.robots.model import RobotModel
 from matrol.runtime.interpreter import ProgramError
 from matrol.runtime.runner import Run, RunOptions
+from matrol.session.report import of_run
 
 POS_TOL = 5e-4  # m
 ANGLE_TOL = math.radians(0.2)
@@ -64,12 +65,12 @@ class Trace:
 
 
 def traced(source: str, max_time: float = 20.0, hook=None) -> Trace:
-    """Run `source` sampling the robot after every tick through scheduler.after_tick."""
+    """Run `source` sampling the robot after every tick through a tick hook."""
     run = Run(parse(source, "accept.mrl"), KinematicBackend(_model()), RunOptions(max_time))
     model = run.backend.model
     rows: list[tuple] = []
 
-    def probe() -> None:
+    def probe(state) -> None:
         q = run.backend.q
         rows.append(
             (run.backend.time, run.interpreter.line, model.tcp_pose(q),
@@ -78,7 +79,7 @@ def traced(source: str, max_time: float = 20.0, hook=None) -> Trace:
         if hook is not None:
             hook(run)
 
-    run.scheduler.after_tick = probe
+    run.scheduler.add_hook(probe)
     run.execute()
     t, line, tcp, twist, q = (np.array(c) for c in zip(*rows, strict=True))
     return Trace(run, t, line, tcp, twist, q)
@@ -285,7 +286,7 @@ def test_nullmove_turns_its_joint_and_keeps_the_tcp(joint, angle):
 
 
 def _inject_error_at(t: float):
-    """An after_tick hook raising a MatRoL runtime error once, at simulated time t."""
+    """A tick hook's action raising a MatRoL runtime error once, at simulated time t."""
     fired = []
 
     def hook(run: Run) -> None:
@@ -330,5 +331,5 @@ def test_runtime_error_mid_motion_brakes_smoothly(tail, max_time, inject, code):
     assert np.linalg.norm(acc[:, :3], axis=1).max() < BRAKE_MARGIN * model.a_max
     assert np.linalg.norm(acc[:, 3:], axis=1).max() < BRAKE_MARGIN * model.alpha_max
     assert np.abs(trace.run.backend.qd).max() < 0.01
-    report = run.report()
+    report = of_run(run).to_json()
     assert report["status"] == "error" and report["error"]["code"] == code

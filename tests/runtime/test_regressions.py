@@ -21,6 +21,7 @@ from matrol.runtime.builtins import make_namespace
 from matrol.runtime.interpreter import Interpreter
 from matrol.runtime.runner import Run, RunOptions
 from matrol.runtime.scheduler import Scheduler, Task
+from tests.runs import session
 
 
 @functools.cache
@@ -73,21 +74,18 @@ def test_trajectory_joint_minjerk_moves():
     assert run.backend.time > trapezoid.backend.time
 
 
-def test_execute_keeps_a_callers_after_tick_hook(tmp_path):
+def test_execute_keeps_a_callers_tick_hook(tmp_path):
     """Run.execute() used to overwrite scheduler.after_tick with the CSV logger (or
     None), silently dropping a hook a caller had installed (a live view, a probe). The
-    hook is now called every tick, next to the log."""
-    run = Run(
-        parse("DELAY 0.05\n", "regress.mrl"),
-        KinematicBackend(_model()),
-        RunOptions(log_path=tmp_path / "log.csv"),
-    )
+    hook is now called every tick, next to the log, with the tick's state."""
+    run = session("DELAY 0.05\n", "regress.mrl", log=str(tmp_path / "log.csv"))
     calls = []
-    run.scheduler.after_tick = lambda: calls.append(run.backend.time)
+    run.scheduler.add_hook(lambda state: calls.append((state.tick, state.t)))
     assert run.execute() == "ok"
     assert len(calls) == run.ticks > 40
+    assert calls[:2] == [(1, 0.0), (2, 0.001)]
     rows = (tmp_path / "log.csv").read_text().splitlines()
-    assert len(rows) == 1 + run.ticks  # the log still writes, header + one row a tick
+    assert len(rows) == 2 + run.ticks  # the log still writes: comment, header, a row a tick
 
 
 @pytest.mark.parametrize("closer", ["END IF", "end  if", "ENDIF"])
@@ -183,8 +181,8 @@ def test_a_stop_mid_move_does_not_jump_the_velocity():
     run = Run(parse(source, "regress.mrl"), KinematicBackend(_model()), RunOptions(max_time=0.7))
     model = run.backend.model
     twists = []
-    run.scheduler.after_tick = lambda: twists.append(
-        model.tcp_jacobian(run.backend.q) @ run.backend.qd
+    run.scheduler.add_hook(
+        lambda state: twists.append(model.tcp_jacobian(run.backend.q) @ run.backend.qd)
     )
     assert run.execute() == "error" and run.error.code == "R003"
     v = np.array(twists)

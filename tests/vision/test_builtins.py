@@ -10,9 +10,9 @@ from vision_harness import MOUNT, SERVO_ONLY, cube_pose, model, synthetic_run
 
 from matrol.language.parser import parse
 from matrol.motion.pose import pose_error, pose_to_frame
+from matrol.motion.rotations import rotation_exp
 from matrol.robots.kinematic import KinematicBackend
 from matrol.runtime.runner import Run
-from matrol.vision.servo import rotation_exp
 
 ONE_DEG = math.radians(1.0)
 

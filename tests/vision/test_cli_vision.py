@@ -27,5 +27,5 @@ def test_listing_servo_through_the_cli(tmp_path, capsys):
 
 def test_camera_options_are_checked(capsys):
     assert main(["run", str(LISTING), "--camera-rate", "0"]) == 2
-    assert "--camera-rate must be positive" in capsys.readouterr().err
+    assert "--camera-rate must be above 0 and at most the control rate" in capsys.readouterr().err
     assert main(["run", str(LISTING), "--camera-noise", "-1"]) == 2

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from matrol.robots import scene as sc
+from tests.runs import session
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering, headless
 pytestmark = pytest.mark.slow
@@ -28,25 +29,21 @@ def _run(seed: int, cubes: str = "ABC", camera_error=None):
     key = (seed, cubes, camera_error)
     if key in _RESULTS:
         return _RESULTS[key]
-    from matrol.language.loader import load_program
     from matrol.robots import create_backend
-    from matrol.runtime.runner import Run, RunOptions
 
     backend = create_backend("mujoco", seed=seed, cubes=cubes)
     if camera_error is not None:
         _displace_camera(backend, *camera_error)
-    run = Run(load_program(LISTING), backend, RunOptions(seed=seed, max_time=40.0))
+    run = session(None, str(LISTING), "mujoco", robot=backend, seed=seed, cubes=cubes,
+                  max_time=40.0)  # fmt: skip
     peak = {"z": -1.0}
-    previous = run.scheduler.after_tick
 
-    def probe() -> None:
-        previous()
-        if run.ticks % 50 == 0 and "A" in backend.object_poses():
+    def probe(state) -> None:
+        if state.tick % 50 == 0 and "A" in backend.object_poses():
             peak["z"] = max(peak["z"], float(backend.object_poses()["A"][2]))
 
-    run.scheduler.after_tick = probe
+    run.scheduler.add_hook(probe)
     status = run.execute()  # a Python exception here fails the test: none may escape
-    backend.close()
     result = (run, status, peak["z"])
     _RESULTS[key] = result
     return result
@@ -70,7 +67,7 @@ def _displace_camera(backend, shift_m: float, turn_deg: float) -> None:
 @pytest.mark.parametrize("seed", SEEDS)
 def test_listing_servos_onto_cube_a_and_grasps_it(seed):
     run, status, peak_z = _run(seed)
-    [ep, *_] = run.report()["servo"]
+    [ep, *_] = run.report.to_json()["servo"]
     assert ep["pattern"] == "A"
     assert ep["t_5mm_6deg"] is not None, run.error
     assert ep["final_pos_err_m"] < 0.006 and ep["final_ori_err_rad"] < math.radians(6.0)
@@ -84,16 +81,16 @@ def test_listing_releases_cube_a_at_frame_2(seed):
     assert status == "ok", run.error
     assert math.hypot(a[0] + 0.393, a[1]) < 0.015
     assert a[2] == pytest.approx(sc.DROP_TOP + sc.CUBE_SIZE / 2, abs=0.002)  # upright on it
-    assert run.report()["limits"]["arm_contact_ticks"] == 0
+    assert run.report.to_json()["limits"]["arm_contact_ticks"] == 0
 
 
 def test_hidden_cube_ends_in_the_timeout_error():
     run, status, _ = _run(0, cubes="BC")
     assert status == "error"
-    err = run.report()["error"]
+    err = run.report.to_json()["error"]
     assert err["line"] == VSM_LINE and err["kind"] == "runtime"
     assert "'A'" in err["message"] and "not seen" in err["message"]
-    [ep] = run.report()["servo"]
+    [ep] = run.report.to_json()["servo"]
     assert ep["t_end"] - ep["t_start"] == pytest.approx(2.0, abs=0.05)
     assert run.backend.time < ep["t_end"] + 3.5  # stopped, not hung
 
@@ -101,6 +98,6 @@ def test_hidden_cube_ends_in_the_timeout_error():
 def test_grasp_survives_a_camera_mount_error():
     """The camera 5 mm and 2 deg off its nominal mount, the program not told."""
     run, status, peak_z = _run(2, camera_error=(0.005, 2.0))
-    [ep, *_] = run.report()["servo"]
+    [ep, *_] = run.report.to_json()["servo"]
     assert ep["t_end"] > ep["t_start"]
     assert peak_z > RESTING_Z + 0.02, f"cube A was not lifted ({run.error})"

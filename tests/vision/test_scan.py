@@ -7,18 +7,17 @@ import os
 
 import numpy as np
 import pytest
-from vision_harness import INTRINSICS, MOUNT, model
+from vision_harness import INTRINSICS, MOUNT
 
-from matrol.language.parser import parse
 from matrol.motion.pose import matrix_to_pose, pose_to_frame, pose_to_matrix
+from matrol.motion.pose import transform_inverse as inverse
+from matrol.motion.rotations import rotation_exp
 from matrol.robots import markers
-from matrol.robots.kinematic import KinematicBackend
-from matrol.runtime.runner import Run, RunOptions
 from matrol.vision.detect import MarkerDetector, square_object_points
 from matrol.vision.scan import SeenCube, scan_cubes, wrap_quarter
-from matrol.vision.servo import inverse, rotation_exp
 from matrol.vision.synthetic import cube_faces, render_faces
 from matrol.vision.tracker import CameraNoise
+from tests.runs import session
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -57,10 +56,9 @@ def _scan(frame: str = OBSERVE, cubes: dict = WORD, noise: float = 1.0, seed: in
 
         backend = create_backend("mujoco", scene="placed", poses=_poses(cubes))
         src = SCAN.replace(OBSERVE, frame)
-        run = Run(parse(src, "scan.mrl"), backend, RunOptions(seed=seed, camera_noise=noise))
+        run = session(src, "scan.mrl", "mujoco", robot=backend, seed=seed, camera_noise=noise)
         assert run.execute() == "ok", run.error
         _RUNS[key] = (run.namespace, backend.object_poses())
-        backend.close()
     return _RUNS[key]
 
 
@@ -185,9 +183,7 @@ def test_cell_margin_rejects_a_corner_on_the_wrong_point():
 
 
 def test_scan_needs_a_camera():
-    from matrol.vision.session import attach
-
-    run = Run(parse("! s = atk_scan()\n", "t.mrl"), KinematicBackend(model()))
-    assert attach(run) is None
+    run = session("! s = atk_scan()\n", "t.mrl")
+    assert run.vision is None
     assert run.execute() == "error"
-    assert run.error_kind == "runtime" and "no camera" in run.error.message
+    assert run.report.error.kind == "runtime" and "no camera" in run.error.message

@@ -19,6 +19,7 @@ from matrol.robots.scene import READY_Q
 from matrol.runtime.runner import Run, RunOptions
 from matrol.vision.session import VisionSession
 from matrol.vision.synthetic import SyntheticCamera, cube_faces
+from tests.runs import session
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -58,7 +59,7 @@ def bench_run(source: str, cubes: list[tuple[str, np.ndarray]], *, q0=None, seed
 
     session = VisionSession(run.arm, run.namespace, lambda: camera, rate=30.0, noise=1.0,
                             seed=seed, truth=truth)  # fmt: skip
-    run.scheduler.after_tick = session.tick
+    run.scheduler.add_hook(session.tick)
     return run, session
 
 
@@ -217,12 +218,11 @@ def test_top_grasp_lifts_the_cube_off_the_bench(pattern, near, lifted):
              "O_2": _yawed(0.62, -0.05, 10.0)}  # fmt: skip
     backend = create_backend("mujoco", scene="placed", poses=poses)
     src = GRASP.format(pattern=repr(pattern), near=near)
-    run = Run(parse(src, "grasp.mrl"), backend, RunOptions(seed=0, max_time=30.0))
+    run = session(src, "grasp.mrl", "mujoco", robot=backend, seed=0, max_time=30.0)
     status = run.execute()
     after = backend.object_poses()
-    backend.close()
     assert status == "ok", run.error
-    [ep] = run.report()["servo"]
+    [ep] = run.report.servo
     assert ep["t_5mm_6deg"] is not None
     for key, pose in after.items():
         if key == lifted:  # held 0.1 m up, upright, where it stood
@@ -230,4 +230,4 @@ def test_top_grasp_lifts_the_cube_off_the_bench(pattern, near, lifted):
             assert np.linalg.norm(pose[:2] - poses[key][:2]) < 0.005
         else:  # the others untouched
             assert np.linalg.norm(pose[:3] - poses[key][:3]) < 0.002
-    assert run.report()["limits"]["arm_contact_ticks"] == 0
+    assert run.report.limits["arm_contact_ticks"] == 0

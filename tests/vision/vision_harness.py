@@ -48,7 +48,7 @@ def synthetic_run(source: str, cube: np.ndarray, *, noise=1.0, seed=0, true_moun
     camera = SyntheticCamera(INTRINSICS, MOUNT, run.arm.here, faces, true_mount)
     session = VisionSession(run.arm, run.namespace, lambda: camera, rate=rate, noise=noise,
                             seed=seed, truth=lambda p: [cube])  # fmt: skip
-    run.scheduler.after_tick = session.tick
+    run.scheduler.add_hook(session.tick)
     return run, session
 
 
