@@ -45,24 +45,22 @@ def scene_letters(word: str, seed: int) -> str:
 
 
 def run_once(seed: int) -> dict:
-    from matrol.language.loader import load_program
     from matrol.outcomes import bystander_shift, word_row
     from matrol.resources import data_dir
-    from matrol.robots import create_backend
-    from matrol.runtime.runner import Run, RunOptions
+    from matrol.session import RunSpec, build_run
 
     word = WORDS[seed % len(WORDS)]
     cubes = scene_letters(word, seed)
-    backend = create_backend("mujoco", scene="word", seed=seed, cubes=cubes)
+    program = data_dir("programs") / "compose_word.mrl"
+    run = build_run(RunSpec(program=str(program), scene="word", seed=seed, cubes=cubes,
+                            max_time=400.0, set={"word": word}))  # fmt: skip
+    backend = run.backend
     start = {k: v.copy() for k, v in backend.object_poses().items()}
-    program = load_program(data_dir("programs") / "compose_word.mrl")
-    run = Run(program, backend, RunOptions(seed=seed, max_time=400.0, globals={"word": word}))
     wall = time.perf_counter()
     status = run.execute()
     wall = time.perf_counter() - wall
-    row = word_row(word, run.report()["objects"])
+    row = word_row(word, run.report.objects)
     shift = bystander_shift(start, backend.object_poses(), row.used)
-    backend.close()
     ok = status == "ok" and row.ok
     why = "" if ok else (run.error.message if run.error else row.why)
     return {"seed": seed, "word": word, "cubes": cubes, "ok": ok, "status": status,

@@ -8,9 +8,19 @@ axis within 10 deg of vertical): matrol.outcomes.listing_release on the run repo
 objects. Goal: at least 19 of 20 seeds, none in an uncaught exception (one would end
 this script with a traceback).
 
+Smoothness of the servo (issue 11), measured by a tick hook (`ServoMotion`): the joint
+acceleration is the finite difference of the measured joint speeds between consecutive
+ticks, unfiltered, max over joints; the servo is the ticks spent on the listing's
+REPEAT ... vsm_Rot ... UNTIL lines (24 to 26), APPRO 2 the ticks on its line (48), a
+difference counting only when both of its ticks are in the phase.
+"max_qdd_servo_ratio" is the worst seed's largest servo acceleration over that seed's
+largest during APPRO 2 (at SPEED 1); "max_track_err_servo_mm" the worst |p - p_d| during
+the servo, p the measured TCP at the start of a tick and p_d the desired position sampled
+against it.
+
 Prints a line per seed, then LAST a JSON line {"seeds", "released", "success_rate",
 "max_release_err_mm", "median_release_err_mm", "max_tilt_deg", "median_sim_s",
-"realtime_factor", "failures"}.
+"realtime_factor", "max_qdd_servo_ratio", "max_track_err_servo_mm", "failures"}.
 
     MUJOCO_GL=egl python benchmarks/bench_listing.py [--seeds 20]
 """
@@ -25,26 +35,72 @@ import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+SERVO_LINES = range(24, 27)
+"""The listing's REPEAT / vsm_Rot / UNTIL lines (programs/visual_servo.mrl)."""
+APPRO_LINE = 48
+"""Its `APPRO 2 + [0.05 0 0 0 0 0]`, at SPEED 1."""
+
+
+class ServoMotion:
+    """A tick hook: peak joint acceleration during the servo and during APPRO 2, and the
+    peak TCP tracking error during the servo (module docstring)."""
+
+    def __init__(self, dt: float, path: str) -> None:
+        self.dt = dt
+        self.path = path
+        self.qdd_servo = 0.0
+        self.qdd_appro = 0.0
+        self.track_servo = 0.0
+        self._prev_qd = None
+        self._prev_phase = None
+
+    def __call__(self, state) -> None:
+        import numpy as np
+
+        span = state.span
+        phase = None
+        if span.path == self.path:
+            if span.line in SERVO_LINES:
+                phase = "servo"
+            elif span.line == APPRO_LINE:
+                phase = "appro"
+        if phase is not None and phase == self._prev_phase:
+            qdd = float(np.max(np.abs(state.qd - self._prev_qd))) / self.dt
+            if phase == "servo":
+                self.qdd_servo = max(self.qdd_servo, qdd)
+            else:
+                self.qdd_appro = max(self.qdd_appro, qdd)
+        if phase == "servo":
+            err = float(np.linalg.norm(state.tcp[:3] - state.target[:3]))
+            self.track_servo = max(self.track_servo, err)
+        self._prev_phase = phase
+        self._prev_qd = state.qd.copy()
+
+    @property
+    def ratio(self) -> float:
+        return self.qdd_servo / self.qdd_appro if self.qdd_appro > 0 else float("inf")
+
 
 def run_seed(seed: int) -> dict:
-    from matrol.language.loader import load_program
     from matrol.outcomes import listing_release
     from matrol.resources import data_dir
-    from matrol.robots import create_backend
-    from matrol.runtime.runner import Run, RunOptions
+    from matrol.session import RunSpec, build_run
 
-    backend = create_backend("mujoco", seed=seed, cubes="ABC")
-    program = load_program(data_dir("programs") / "visual_servo.mrl")
-    run = Run(program, backend, RunOptions(seed=seed, max_time=40.0))
+    listing = data_dir("programs") / "visual_servo.mrl"
+    run = build_run(RunSpec(program=str(listing), seed=seed, cubes="ABC", max_time=40.0))
+    backend = run.backend
+    motion = ServoMotion(backend.dt, run.program.path)
+    run.scheduler.add_hook(motion)
     wall = time.perf_counter()
     status = run.execute()
     wall = time.perf_counter() - wall
-    release = listing_release(run.report()["objects"])
-    backend.close()
+    release = listing_release(run.report.objects)
     ok = status == "ok" and release.ok
     why = "" if ok else (run.error.message if run.error else release.why)
     return {"seed": seed, "ok": ok, "status": status, "err_m": release.err_m,
             "tilt_deg": release.tilt_deg, "sim_s": backend.time, "wall_s": wall,
+            "qdd_servo": motion.qdd_servo, "qdd_appro": motion.qdd_appro,
+            "qdd_ratio": motion.ratio, "track_mm": motion.track_servo * 1000,
             "why": why}  # fmt: skip
 
 
@@ -58,7 +114,9 @@ def main() -> None:
         results.append(r)
         print(f"seed {seed:2d}: {'released' if r['ok'] else 'FAILED  '} {r['status']:5s} "
               f"err {r['err_m'] * 1000:6.1f} mm tilt {r['tilt_deg']:5.1f} deg "
-              f"{r['sim_s']:5.1f} s sim {r['wall_s']:5.1f} s wall {r['why']}")  # fmt: skip
+              f"{r['sim_s']:5.1f} s sim {r['wall_s']:5.1f} s wall qdd servo "
+              f"{r['qdd_servo']:5.1f} appro {r['qdd_appro']:4.1f} rad/s^2 (x{r['qdd_ratio']:.2f}) "
+              f"track {r['track_mm']:5.1f} mm {r['why']}")  # fmt: skip
     released = [r for r in results if r["ok"]]
     errs = [r["err_m"] * 1000 for r in released]
     print(json.dumps({
@@ -71,6 +129,8 @@ def main() -> None:
         "median_sim_s": round(statistics.median(r["sim_s"] for r in results), 2),
         "realtime_factor": round(sum(r["sim_s"] for r in results)
                                  / sum(r["wall_s"] for r in results), 2),
+        "max_qdd_servo_ratio": round(max(r["qdd_ratio"] for r in results), 2),
+        "max_track_err_servo_mm": round(max(r["track_mm"] for r in results), 2),
         "failures": {r["seed"]: r["why"] for r in results if not r["ok"]},
     }))  # fmt: skip
 

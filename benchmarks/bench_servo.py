@@ -32,7 +32,7 @@ import numpy as np
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 PROGRAM = """
-GLOBAL ex ey atk_pos atk_rot
+GLOBAL ex ey atk_pos atk_rot offset
 FRAME 1 = [0.0, 0.0, 1.1, 0.707, 0, 0.707, 0]';
 ! atks('A');
 SPEED 0.5;
@@ -58,10 +58,11 @@ def offset(seed: int, dist: float = 0.05, angle: float = math.radians(10.0)) -> 
     down more than 1 cm (the fingertips are 1 cm above the table): the bench measures the
     servo's convergence, not a lost view or a collision."""
     from matrol.motion.pose import offset_tool, pose_to_matrix
+    from matrol.motion.pose import transform_inverse as inverse
     from matrol.robots.scene import CAMERA_FOVY_DEG, CAMERA_HEIGHT, CAMERA_WIDTH, build_scene
     from matrol.vision.builtins import ServoConfig
     from matrol.vision.detect import CameraIntrinsics, square_object_points
-    from matrol.vision.servo import desired_marker_in_camera, inverse
+    from matrol.vision.servo import desired_marker_in_camera
 
     mount = build_scene("empty").camera_in_tool
     intr = CameraIntrinsics.from_fovy(CAMERA_WIDTH, CAMERA_HEIGHT, CAMERA_FOVY_DEG)
@@ -82,19 +83,16 @@ def offset(seed: int, dist: float = 0.05, angle: float = math.radians(10.0)) -> 
 
 
 def run_scene(seed: int, noise: float) -> dict:
-    from matrol.language.parser import parse
     from matrol.outcomes import servo_steady
-    from matrol.robots import create_backend
-    from matrol.runtime.runner import Run, RunOptions
+    from matrol.session import RunSpec, build_run
 
-    backend = create_backend("mujoco", seed=seed)
-    options = RunOptions(seed=seed, max_time=30.0, camera_noise=noise,
-                         globals={"offset": offset(seed)})  # fmt: skip
-    run = Run(parse(PROGRAM, "bench_servo.mrl"), backend, options)
+    spec = RunSpec(program="bench_servo.mrl", source=PROGRAM, seed=seed, max_time=30.0,
+                   camera_noise=noise, set={"offset": offset(seed).tolist()})  # fmt: skip
+    run = build_run(spec)
+    backend = run.backend
     start = time.perf_counter()
     status = run.execute()
     wall = time.perf_counter() - start
-    backend.close()
     eps = run.vision.episodes
     out = {"seed": seed, "status": status, "error": run.error.message if run.error else None,
            "wall_s": wall, "sim_s": backend.time, **run.vision.camera_stats()}  # fmt: skip

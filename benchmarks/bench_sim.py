@@ -46,22 +46,20 @@ NEXT i
 
 def realtime_factor(repeat: int) -> tuple[float, float]:
     """Best simulated/wall ratio over `repeat` runs, and the simulated seconds of one."""
-    from matrol.language.parser import parse
-    from matrol.robots import create_backend
-    from matrol.runtime.runner import Run, RunOptions
+    from matrol.session import RunSpec, build_run
 
     best, sim = 0.0, 0.0
     for _ in range(repeat):
-        backend = create_backend("mujoco", rate_hz=1000.0, scene="default", cubes="ABC")
-        run = Run(parse(PROGRAM, "bench.mrl"), backend, RunOptions(max_time=120))
+        spec = RunSpec(program="bench.mrl", source=PROGRAM, scene="default", cubes="ABC",
+                       max_time=120)  # fmt: skip
+        run = build_run(spec)
         start = time.perf_counter()
         status = run.execute()
         wall = time.perf_counter() - start
         if status != "ok":
             raise SystemExit(f"the benchmark program failed: {run.error}")
-        sim = backend.time
+        sim = run.backend.time
         best = max(best, sim / wall)
-        backend.close()
     return best, sim
 
 
@@ -107,18 +105,15 @@ def realtime_factor_listing(seed: int = 0) -> dict:
     """The listing with the camera: simulated/wall, the run's status and frame costs."""
     from pathlib import Path
 
-    from matrol.language.loader import load_program
-    from matrol.robots import create_backend
-    from matrol.runtime.runner import Run, RunOptions
+    from matrol.session import RunSpec, build_run
 
     listing = Path(__file__).resolve().parents[1] / "programs" / "visual_servo.mrl"
-    backend = create_backend("mujoco", rate_hz=1000.0, scene="default", seed=seed)
-    run = Run(load_program(listing), backend, RunOptions(seed=seed, max_time=60))
+    run = build_run(RunSpec(program=str(listing), scene="default", seed=seed, max_time=60))
+    backend = run.backend
     start = time.perf_counter()
     status = run.execute()
     wall = time.perf_counter() - start
     camera = run.vision.camera_stats() if run.vision is not None else {}
-    backend.close()
     return {
         "realtime_factor_listing": round(backend.time / wall, 2),
         "listing_status": status,
