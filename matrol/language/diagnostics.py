@@ -47,6 +47,7 @@ CODES: dict[str, str] = {
     "W202": "unreachable code",
     "W203": "quaternion is not unit length",
     "W204": "GLOBAL never used",
+    "W301": "GRIP 0 closed on nothing",
     "R001": "runtime error",
     "R002": "safety stop",
     "R003": "time limit reached",

@@ -273,8 +273,12 @@ class Arm:
             self.f_d[: len(wrench)] = wrench
             np.negative(self.f_d, out=self.f_d)
 
-    def grip(self, opening: float) -> None:
+    def grip(self, opening: float, span=None) -> None:
+        """Command the gripper (1 open, 0 closed). The command is kept as `last_grip`,
+        (time, span, opening clamped to [0, 1]): the GRIP statement's `span` (a
+        matrol.language.ast.Span, or None), for what watches grasps (session/grasps.py)."""
         self.backend.set_gripper(float(opening))
+        self.last_grip = (self.time, span, self.backend.gripper)
 
     # --- the tick -------------------------------------------------------------------
 

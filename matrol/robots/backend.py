@@ -105,3 +105,14 @@ class MujocoScene(Protocol):
 
     mj_model: object
     mj_data: object
+
+
+@runtime_checkable
+class GripperSensing(Protocol):
+    """A gripper that measures its fingers and feels what they hold (docs/scene.md)."""
+
+    def grip_width(self) -> float:
+        """Measured distance between the pads now, m."""
+
+    def held_object(self) -> str | None:
+        """The key of the object the fingers hold now (both pads touch it), else None."""

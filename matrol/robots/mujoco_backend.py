@@ -173,6 +173,10 @@ class MujocoBackend:
         self._cube_qadr = {
             c.key: int(m.jnt_qposadr[m.joint(f"cube_{c.key}").id]) for c in scene.cubes
         }
+        # Gripper sensing: the pads' geoms, and which cube (key) each geom belongs to.
+        self._pads = tuple(int(m.geom(j + "_pad").id) for j in sc.FINGER_JOINTS)
+        self._geom_cube = {int(g): k for k, b in self._cube_bodies.items()
+                           for g in np.flatnonzero(m.geom_bodyid == b)}  # fmt: skip
         self._camera = int(m.camera(sc.CAMERA).id)
         self._renderer = None
         self._render_option = None
@@ -361,6 +365,29 @@ class MujocoBackend:
         d, m = self.mj_data, self.mj_model
         closure = sum(d.qpos[m.jnt_qposadr[m.joint(j).id]] for j in sc.FINGER_JOINTS)
         return sc.FINGER_OPEN_GAP - float(closure)
+
+    def grip_width(self) -> float:
+        """Measured distance between the pads, m (GripperSensing; = finger_opening())."""
+        return self.finger_opening()
+
+    def held_object(self) -> str | None:
+        """The cube the fingers hold now (GripperSensing): the one that both pads touch
+        (a contact of each pad with a geom of that cube, penetration >= 0), else None."""
+        d = self.mj_data
+        if d.ncon == 0:
+            return None
+        left, right = self._pads
+        cube_of = self._geom_cube
+        touched: list[set[str]] = [set(), set()]
+        for g1, g2, dist in zip(d.contact.geom1, d.contact.geom2, d.contact.dist, strict=True):
+            if dist > 0.0:
+                continue
+            for pad, other in ((int(g1), int(g2)), (int(g2), int(g1))):
+                key = cube_of.get(other)
+                if key is not None and pad in (left, right):
+                    touched[pad == right].add(key)
+        both = touched[0] & touched[1]
+        return min(both) if both else None
 
     def object_poses(self) -> dict[str, Array]:
         """Ground truth: {cube key: [x y z qw qx qy qz]} of every cube, now."""

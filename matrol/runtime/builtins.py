@@ -75,6 +75,28 @@ class RobotView:
         return self._arm.backend.gripper
 
     @property
+    def holding(self) -> bool:
+        """Whether the fingers hold an object now: both pads touch the same one. Always
+        False on a backend that cannot feel it (the kinematic one)."""
+        from matrol.robots.backend import GripperSensing
+
+        backend = self._arm.backend
+        return isinstance(backend, GripperSensing) and backend.held_object() is not None
+
+    @property
+    def grip_width(self) -> float:
+        """The distance between the pads, m: measured where the backend senses its
+        gripper; else the gap the commanded opening g gives with nothing between the
+        fingers, 0.002 + 0.088 g (the MuJoCo gripper's: 90 mm open, 2 mm closed)."""
+        from matrol.robots import scene
+        from matrol.robots.backend import GripperSensing
+
+        backend = self._arm.backend
+        if isinstance(backend, GripperSensing):
+            return backend.grip_width()
+        return scene.FINGER_OPEN_GAP - (1.0 - backend.gripper) * 2 * scene.FINGER_TRAVEL
+
+    @property
     def name(self) -> str:
         return self._arm.model.name
 

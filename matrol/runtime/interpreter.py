@@ -410,7 +410,7 @@ class Interpreter:
                     )
             return None
         if kind == "grip":
-            arm.grip(_scalar(self._eval(op.a), "GRIP"))
+            arm.grip(_scalar(self._eval(op.a), "GRIP"), op.span)
             return None
         if kind == "delay":
             seconds = _scalar(self._eval(op.a), "DELAY")

@@ -111,6 +111,7 @@ class Session:
 
     def __init__(self, prepared: Prepared, backend=None) -> None:
         from matrol.runtime.runner import Run, RunOptions
+        from matrol.session import grasps
         from matrol.vision.session import attach
 
         spec = self.spec = prepared.spec
@@ -122,6 +123,7 @@ class Session:
         options = RunOptions(max_time=spec.max_time, globals=prepared.globals, seed=spec.seed)
         self.run = run = Run(self.program, backend, options)
         run.vision = attach(run, spec.camera_rate, spec.camera_noise, spec.seed)
+        grasps.install(run)  # the report's "grasps", W301 (where the gripper is sensed)
         self._log = None
         self._log_path = None if spec.log is None else Path(spec.log)
         self._temporary_log = False

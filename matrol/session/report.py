@@ -55,6 +55,8 @@ class RunReport:
     diagnostics: list[dict] = field(default_factory=list)
     """Lint's diagnostics of the program (warnings of a run that went ahead, everything
     for a refused one), each as `matrol lint --format json` writes it."""
+    warnings: list[dict] = field(default_factory=list)
+    """The run's own warnings at their lines (same form as `diagnostics`)."""
     backend: str = ""
     robot: str | None = None
     seed: int | None = None
@@ -67,6 +69,10 @@ class RunReport:
     frames: dict[str, list] = field(default_factory=dict)
     globals: dict[str, object] = field(default_factory=dict)
     limits: dict[str, object] = field(default_factory=dict)
+    grasps: list[dict] = field(default_factory=list)
+    """One entry per GRIP 0, decided once the fingers settled (matrol.session.grasps):
+    {t, t_settled, path, line, object (the key held, or None), grip_width_m}; empty where
+    the backend cannot feel its gripper."""
     servo: list[dict] | None = None
     """One entry per servo episode (matrol.vision.session), where there is a camera."""
     camera: dict | None = None
@@ -109,14 +115,17 @@ def of_run(run, diagnostics: list[Diagnostic] = (), spec: dict | None = None) ->
     from matrol.motion.pose import pose_to_frame
     from matrol.robots.backend import ObjectPoses
     from matrol.runtime.values import to_json
+    from matrol.session.grasps import entries as grasp_entries
 
     backend, arm, interp = run.backend, run.arm, run.interpreter
+    grasps = grasp_entries(run)  # first: deciding a last GRIP 0 may add its warning
     ns = run.namespace
     report = RunReport(
         program=run.program.path,
         status=run.status,
         error=None if run.error is None else RunError.from_diagnostic(run.error, run.error_kind),
         diagnostics=[d.as_json() for d in diagnostics],
+        warnings=[d.as_json() for d in run.warnings],
         backend=backend.name,
         robot=backend.model.name,
         seed=run.options.seed,
@@ -135,6 +144,7 @@ def of_run(run, diagnostics: list[Diagnostic] = (), spec: dict | None = None) ->
             "joint_limit_violations": arm.joint_limit_violations,
             "max_joint_speed_ratio": arm.max_joint_speed_ratio,
         },
+        grasps=grasps,
         spec=spec,
     )
     if run.vision is not None:
