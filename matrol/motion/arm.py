@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from matrol.motion.controller import TaskController
+from matrol.motion.follow import JERK_RATE, Follower
 from matrol.motion.pose import as_pose, pose_to_frame
 from matrol.motion.rotations import matrix_to_quat, quat_angle, quat_to_matrix, rotation_log
 from matrol.motion.timing import TimingLaw, make_timing
@@ -42,6 +43,23 @@ NULLMOVE_GAIN = 3.0
 
 PATH_SAMPLES = 8
 """Points of a Cartesian MOVE at which the joint speeds it needs are checked."""
+SELF_MOTION = True
+"""Whether a straight line refused for a joint limit may first move the arm through its
+self-motion (the TCP fixed) to a posture it can start from (benchmarks/bench_plan.py)."""
+SELF_MOTION_STEP = 0.05
+"""rad (joint-space norm) between the postures tried along the self-motion."""
+SELF_MOTION_REACH = 4.0
+"""rad: the longest self-motion tried each way (the curve is a loop of about 2 pi)."""
+SELF_MOTION_MARGIN = 0.02
+"""rad: the postures tried stay this far inside the joint limits."""
+SELF_MOTION_LINE_MARGIN = 0.05
+"""rad: a line planned from a self-motion posture keeps every joint this far inside its
+limits at twice PATH_SAMPLES points (the controller keeps 0.005 rad, and the line's
+peak can fall between two points)."""
+SELF_MOTION_GAIN = 20.0
+"""1/s: the null-space gain that keeps the arm on the planned self-motion."""
+SELF_MOTION_SETTLE_S = 0.2
+"""s the self-motion's end is held before the line starts."""
 JOINT_SPEED_MARGIN = 0.9
 """A planned move uses at most this fraction of any joint's speed limit."""
 
@@ -81,6 +99,8 @@ class Arm:
         self.qd_d: Array = np.zeros(n)
         self.qd_cmd: Array = np.zeros(n)
         self._cart = None  # active Cartesian trajectory
+        self._follower = Follower()
+        self._following = False  # x_d follows the servo's goals (follow)
         self._joint: JointLine | None = None  # active joint trajectory
         self._t0 = 0.0
         self._settle_until = -1.0  # busy settling until this time (or settled earlier)
@@ -129,6 +149,7 @@ class Arm:
 
     def hold_here(self) -> None:
         self._cart = self._joint = None
+        self._following = False
         self._settle_until = -1.0
         self.x_d[:] = self.here()
         self.xd_d[:] = 0.0
@@ -153,11 +174,20 @@ class Arm:
         else:
             self._joint = None
             line = CartesianLine(start, goal, self.timing, self.speed, self.acc, self.limits)
-            slow = self._follow_line(line)
+            q0 = self.backend.q.copy()
+            path = None
+            try:
+                slow = self._follow_line(line)
+            except MotionError:
+                # The straight line takes a joint past its limit from this posture: try
+                # the redundancy, a self-motion (TCP fixed) to a posture it can start from.
+                path, slow = self._redundant_start(line, q0)
+                if path is None:
+                    raise
             if slow > 1.0:  # the joints cannot follow: the same line, slower, stays in time
                 line = CartesianLine(start, goal, self.timing, self.speed / slow,
                                      self.acc / slow, self.limits)  # fmt: skip
-            self._cart = line
+            self._cart = line if path is None else SelfMotionThenLine(self, path, line)
 
     def _follow_line(self, line: CartesianLine) -> float:
         """How many times too fast for the joint speed limits `line` is at its peak.
@@ -168,44 +198,104 @@ class Arm:
         each of PATH_SAMPLES points Jbar tau s_dot_peak is compared with qd_max. Above 1: slow down
         by that factor. A line that takes a joint past its limit cannot be followed at all
         (the controller would stop there, far from the goal): MotionError, before moving."""
+        slow, outside, _ = self._check_line(line, self.backend.q)
+        if outside is not None:
+            model = self.model
+            j, qj, frac = outside
+            raise MotionError(
+                f"the straight line to {_fmt_pose(line.goal)} takes joint "
+                f"{model.joint_names[j]} past its limit ({math.degrees(qj):.1f} deg needed "
+                f"{100 * frac:.0f}% of the way, the limit is "
+                f"{math.degrees(model.q_min[j] if qj < 0 else model.q_max[j]):.1f}, and no "
+                "self-motion of the arm avoids it); TRAJECTORY JOINT gets there, or MOVE "
+                "through a frame in between"
+            )
+        return slow
+
+    def _check_line(
+        self, line: CartesianLine, q_start: Array, margin: float = 0.0, samples: int = PATH_SAMPLES
+    ) -> tuple[float, tuple[int, float, float] | None, float]:
+        """_follow_line's measure from the posture q_start at `samples` points: (how many
+        times too fast, None, the least distance of a joint to its limit met, rad), or
+        (0, (joint, angle it would need, fraction of the way), 0) for a line that takes a
+        joint past its limit less `margin` (rad)."""
         duration = line.duration
         if duration <= 0.0:
-            return 0.0
+            return 0.0, None, math.inf
         timing = line.timing
         peak_sd = max(timing.sample(duration * k / 40)[1] for k in range(41))
         x_d, xd_d, err = np.zeros(7), np.zeros(6), np.zeros(6)
         model = self.model
-        q = self.backend.q.copy()
+        q = np.array(q_start, dtype=float)
         worst = 0.0
-        for k in range(1, PATH_SAMPLES + 1):
-            t = duration * (k - 0.5) / PATH_SAMPLES  # mid-interval: s_dot > 0 there
+        lo, hi = model.q_min + margin, model.q_max - margin
+        least = math.inf
+        for k in range(1, samples + 1):
+            t = duration * (k - 0.5) / samples  # mid-interval: s_dot > 0 there
             line.sample(t, x_d, xd_d)
             for _ in range(2):
                 p, R = model.fk(q)
                 err[:3] = x_d[:3] - p
                 err[3:] = rotation_log(quat_to_matrix(x_d[3:]) @ R.T)
                 q += self.controller.joint_rates(model.tcp_jacobian(q), err)
-            outside = (q < model.q_min) | (q > model.q_max)
+            outside = (q < lo) | (q > hi)
             if outside.any():
                 j = int(np.argmax(outside))
-                raise MotionError(
-                    f"the straight line to {_fmt_pose(line.goal)} takes joint "
-                    f"{model.joint_names[j]} past its limit ({math.degrees(q[j]):.1f} deg needed "
-                    f"{100 * (k - 0.5) / PATH_SAMPLES:.0f}% of the way, the limit is "
-                    f"{math.degrees(model.q_min[j] if q[j] < 0 else model.q_max[j]):.1f}); "
-                    "TRAJECTORY JOINT gets there, or MOVE through a frame in between"
-                )
+                return 0.0, (j, float(q[j]), (k - 0.5) / samples), 0.0
+            least = min(least, float(np.min(q - model.q_min)), float(np.min(model.q_max - q)))
             tau = xd_d / timing.sample(t)[1]
             rates = self.controller.joint_rates(model.tcp_jacobian(q), tau)
             worst = max(worst, float(np.max(np.abs(rates) / model.qd_max)))
-        return worst * peak_sd / JOINT_SPEED_MARGIN
+        return worst * peak_sd / JOINT_SPEED_MARGIN, None, least
+
+    def _redundant_start(self, line: CartesianLine, q0: Array) -> tuple[Array | None, float]:
+        """The PA10 has one joint more than a pose needs: its postures with the TCP at
+        line.start form a curve (the elbow swinging about the shoulder-wrist line). Walk
+        it both ways from q0 (self_motion_walk) and return the path to the posture from
+        which the line keeps the joints farthest inside their limits (the nearer one when
+        two keep them as far, to the centimetre-radian), with that line's slow-down
+        factor; (None, 0) if the line leaves a limit from every posture."""
+        found = []  # a first pass at every other posture, PATH_SAMPLES points each
+        for walk in (self_motion_walk(self.model, self.controller, q0, s) for s in (1.0, -1.0)):
+            for k in range(2, len(walk), 2):
+                _, outside, least = self._check_line(line, walk[k], SELF_MOTION_LINE_MARGIN)
+                if outside is None:
+                    found.append(((round(least, 2), -k), walk[: k + 1]))
+        found.sort(key=lambda item: item[0], reverse=True)
+        for _, path in found[:4]:  # the best confirmed at twice the points
+            slow, outside, _ = self._check_line(
+                line, path[-1], SELF_MOTION_LINE_MARGIN, 2 * PATH_SAMPLES
+            )
+            if outside is None:
+                return np.array(path), slow
+        return None, 0.0
 
     def set_target(self, pose: Array) -> None:
         """Track `pose` from now on (a servo setpoint: no trajectory, no settling)."""
         self._cart = self._joint = None
+        self._following = False
         self._settle_until = -1.0
         self.x_d[:] = as_pose(pose)
         self.xd_d[:] = 0.0
+
+    def follow(self, pose: Array, period: float | None = None) -> None:
+        """Make `pose` the goal of a smooth online motion (a servo's reference, one per
+        camera frame): x_d and xd_d follow the goals within SPEED, ACC and the model's
+        jerk limit (matrol.motion.follow). `period`: the goals' nominal period, s. No
+        settling: the arm is not busy while it follows."""
+        f, m = self._follower, self.model
+        now = self.backend.time
+        if not self._following:
+            self._cart = self._joint = None
+            self._settle_until = -1.0
+            if period is not None:
+                f.period = float(period)
+            f.start(now, self.x_d, self.xd_d)
+            self._following = True
+        f.set_limits(self.speed * m.v_max, self.speed * m.w_max, self.acc * m.a_max,
+                     self.acc * m.alpha_max, JERK_RATE * self.acc * m.a_max,
+                     JERK_RATE * self.acc * m.alpha_max)  # fmt: skip
+        f.set_goal(now, as_pose(pose))
 
     def null_move(self, joint: int | None, target: float | Array | None) -> None:
         """NULLMOVE: self-motion of `joint` (0-based) to `target`, or toward a posture, or
@@ -290,6 +380,7 @@ class Arm:
         self.q_tick[:] = q
         self.qd_tick[:] = backend.qd
         if self._joint is not None:
+            self._following = False
             t = now - self._t0
             self._joint.sample_joint(t, self.q_d, self.qd_d)
             qd = self.controller.compute_joint(q, self.q_d, self.qd_d)
@@ -301,12 +392,15 @@ class Arm:
                 self._settle_until = now + SETTLE_TIMEOUT_S
         else:
             if self._cart is not None:
+                self._following = False
                 t = now - self._t0
                 self._cart.sample(t, self.x_d, self.xd_d)
                 if t >= self._cart.duration:
                     self._cart = None
                     self.xd_d[:] = 0.0
                     self._settle_until = now + SETTLE_TIMEOUT_S
+            elif self._following:
+                self._follower.sample(now, self.x_d, self.xd_d)
             f_d = self.f_d if self.force_on else None
             qd = self.controller.compute(q, self.x_d, self.xd_d, backend.wrench, f_d)
             if self._settle_until >= 0.0:
@@ -393,3 +487,97 @@ class Arm:
 def _fmt_pose(pose: Array) -> str:
     """A pose as the program writes it: the frame [x y z qw qx qy qz]."""
     return "[" + " ".join(f"{v:.3f}" for v in pose_to_frame(pose)) + "]"
+
+
+def self_motion_walk(model, controller: TaskController, q0: Array, sign: float) -> list[Array]:
+    """Postures along the self-motion from q0 (TCP fixed at its pose there), SELF_MOTION_STEP
+    apart, one way (`sign`), until a joint limit (less SELF_MOTION_MARGIN), a singularity or
+    SELF_MOTION_REACH. Each step goes along the unit null vector of J (kept pointing the
+    way the walk goes), then two resolved-rate corrections bring the TCP back."""
+    if not SELF_MOTION:
+        return [np.array(q0, dtype=float)]
+    p0, R0 = model.fk(q0)
+    lo, hi = model.q_min + SELF_MOTION_MARGIN, model.q_max - SELF_MOTION_MARGIN
+    q = np.array(q0, dtype=float)
+    out = [q.copy()]
+    err = np.zeros(6)
+    previous = None
+    for _ in range(int(SELF_MOTION_REACH / SELF_MOTION_STEP)):
+        J = model.tcp_jacobian(q)
+        _, sv, vt = np.linalg.svd(J)
+        if sv[-1] < 1e-3:  # singular: the null space is not one direction here
+            break
+        n = vt[-1]
+        if previous is None:
+            n = n * sign
+        elif n @ previous < 0.0:
+            n = -n
+        previous = n
+        q = q + SELF_MOTION_STEP * n
+        for _ in range(2):
+            p, R = model.fk(q)
+            err[:3] = p0 - p
+            err[3:] = rotation_log(R0 @ R.T)
+            q += controller.joint_rates(model.tcp_jacobian(q), err)
+        if np.any(q < lo) or np.any(q > hi):
+            break
+        out.append(q.copy())
+    return out
+
+
+class SelfMotionThenLine:
+    """A planned self-motion (TCP held at the line's start while the null space follows
+    `path`, postures along the self-motion curve, on the arm's timing law within the
+    slowest joint's speed and acceleration times SPEED and ACC, then held
+    SELF_MOTION_SETTLE_S), then the straight line itself with no null-space term, as the
+    plan check followed it. The controller's null-space law is restored at the end.
+    Sampled by Arm.tick as any Cartesian trajectory."""
+
+    def __init__(self, arm: Arm, path: Array, line: CartesianLine) -> None:
+        self.start = line.start
+        self.goal = line.goal
+        self.timing = line.timing
+        self.line = line
+        self.path = path
+        steps = np.linalg.norm(np.diff(path, axis=0), axis=1)
+        self._s = np.concatenate(([0.0], np.cumsum(steps)))
+        model = arm.model
+        self.ramp = make_timing(
+            arm.timing,
+            float(self._s[-1]),
+            float(np.min(model.qd_max)) * arm.speed,
+            float(np.min(arm.qdd_max)) * arm.acc,
+            float(np.min(arm.qddd_max)) * arm.acc,
+        )
+        self.t_line = self.ramp.duration + SELF_MOTION_SETTLE_S
+        self.duration = self.t_line + line.duration
+        ctl = self._ctl = arm.controller
+        # The law in force (the default, or a NULLMOVE's), to restore at the end.
+        self._saved = (ctl.kn.copy(), ctl.q_null.copy(), ctl._exact_joint, ctl.null_ff)
+        self._q = np.zeros(model.nq)
+        self._phase = 0
+
+    def sample(self, t: float, x_d: Array, xd_d: Array) -> None:
+        ctl = self._ctl
+        if t < self.t_line:
+            x_d[:] = self.start
+            xd_d[:] = 0.0
+            s = self.ramp.sample(min(t, self.ramp.duration))[0] * self._s[-1]
+            k = min(int(np.searchsorted(self._s, s, side="right")), len(self._s) - 1)
+            a, b = self._s[k - 1], self._s[k]
+            u = 0.0 if b <= a else (s - a) / (b - a)
+            np.multiply(self.path[k - 1], 1.0 - u, out=self._q)
+            self._q += u * self.path[k]
+            ctl.set_null_target(None, self._q, SELF_MOTION_GAIN)
+            return
+        if self._phase == 0:  # the line: the plain minimum-norm motion the plan followed
+            ctl.set_null_target(0, 0.0, 0.0)
+            self._phase = 1
+        self.line.sample(t - self.t_line, x_d, xd_d)
+        if t >= self.duration and self._phase == 1:
+            kn, q_null, exact, ff = self._saved
+            ctl.kn[:] = kn
+            ctl.q_null[:] = q_null
+            ctl._exact_joint = exact
+            ctl.null_ff = ff
+            self._phase = 2
