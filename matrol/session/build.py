@@ -122,7 +122,8 @@ class Session:
         self.backend = backend
         options = RunOptions(max_time=spec.max_time, globals=prepared.globals, seed=spec.seed)
         self.run = run = Run(self.program, backend, options)
-        run.vision = attach(run, spec.camera_rate, spec.camera_noise, spec.seed)
+        run.vision = attach(run, spec.camera_rate, spec.camera_noise, spec.seed,
+                            drop=spec.camera_drop, occlude=spec.camera_occlude)  # fmt: skip
         grasps.install(run)  # the report's "grasps", W301 (where the gripper is sensed)
         self._log = None
         self._log_path = None if spec.log is None else Path(spec.log)

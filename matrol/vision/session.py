@@ -23,7 +23,7 @@ when it never did.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -95,13 +95,18 @@ class VisionSession:
         seed: int | None = 0,
         truth: Callable[[str], list[Array]] | None = None,
         latency_frames: int = 1,
+        drop: float = 0.0,
+        occlude: Sequence[Sequence[float]] = (),
     ) -> None:
         from matrol.vision.builtins import ServoConfig, install
+        from matrol.vision.tracker import check_faults
 
         if not rate > 0.0:
             raise ValueError(f"--camera-rate must be positive, got {rate:g}")
         if noise < 0.0:
             raise ValueError(f"--camera-noise must be >= 0, got {noise:g}")
+        self.drop, self.occlude = check_faults(drop, occlude)
+        """Camera faults for the tracker: P(frame lost), windows [t0, t1] with nothing seen."""
         self.arm = arm
         self.ns = namespace
         self._camera_factory = camera_factory
@@ -133,7 +138,8 @@ class VisionSession:
             self.tracker = Tracker(
                 cam, detector, markers.marker_id, self.arm.here, rate=self.rate,
                 latency_frames=self.latency_frames, noise=self.noise, seed=self.seed,
-                face=self.config.face, cube_size=self.config.cube_size,
+                face=self.config.face, cube_size=self.config.cube_size, drop=self.drop,
+                occlude=self.occlude,
             )  # fmt: skip
         return self.tracker
 
@@ -144,7 +150,7 @@ class VisionSession:
         from matrol.vision.scan import scan_cubes
 
         tracker = self.ensure_tracker()
-        gray, T_r = tracker.snapshot()
+        gray, T_r = tracker.snapshot(self.arm.time)
         cubes = scan_cubes(gray, tracker.detector, T_r @ self.camera.mount,
                            self.config.cube_size, markers.letter_of)  # fmt: skip
         self.ns["atk_seen_letters"] = "".join(c.letter for c in cubes)
@@ -246,15 +252,20 @@ class VisionSession:
         return [ep.summary() for ep in self.episodes]
 
     def camera_stats(self) -> dict:
+        """The report's "camera": frames processed, and with any, their detection times;
+        the frames lost (--camera-drop) and those seen blind (--camera-occlude)."""
         tr = self.tracker
-        if tr is None or not tr.stats.detect_s:
-            return {"frames": 0}
-        d = np.array(tr.stats.detect_s) * 1e3
-        return {
-            "frames": tr.stats.frames,
-            "detect_ms_median": float(np.median(d)),
-            "detect_ms_p95": float(np.percentile(d, 95)),
-        }
+        if tr is None:
+            return {"frames": 0, "dropped": 0, "occluded": 0}
+        stats = tr.stats
+        out: dict = {"frames": stats.frames}
+        if stats.detect_s:
+            d = np.array(stats.detect_s) * 1e3
+            out["detect_ms_median"] = float(np.median(d))
+            out["detect_ms_p95"] = float(np.percentile(d, 95))
+        out["dropped"] = stats.dropped
+        out["occluded"] = stats.occluded
+        return out
 
 
 class BackendCamera:
@@ -287,11 +298,18 @@ def _backend_truth(backend) -> Callable[[str], list[Array]] | None:
 
 
 def attach(
-    run, rate: float = 30.0, noise: float = 1.0, seed: int | None = 0
+    run,
+    rate: float = 30.0,
+    noise: float = 1.0,
+    seed: int | None = 0,
+    *,
+    drop: float = 0.0,
+    occlude: Sequence[Sequence[float]] = (),
 ) -> VisionSession | None:
     """Give `run` its vision session if its backend has a wrist camera (else None, and the
     vision builtins explain that there is no camera). The session's tick becomes the
-    scheduler's first hook, so the hooks after it see this tick's servo errors."""
+    scheduler's first hook, so the hooks after it see this tick's servo errors. `drop` and
+    `occlude` are the camera faults (matrol.vision.tracker)."""
     backend = run.backend
     if not isinstance(backend, WristCamera):
         from matrol.vision.builtins import install_unavailable
@@ -300,7 +318,7 @@ def attach(
         return None
     session = VisionSession(
         run.arm, run.namespace, lambda: BackendCamera(backend), rate=rate, noise=noise,
-        seed=seed, truth=_backend_truth(backend),
+        seed=seed, truth=_backend_truth(backend), drop=drop, occlude=occlude,
     )  # fmt: skip
     run.scheduler.hooks.insert(0, session.tick)
     return session

@@ -12,6 +12,14 @@ is taken either (`skip_while_moving`): nothing can read one then, and rendering 
 costliest part of a simulated second. Frames resume on the clock when the motion ends,
 so the first new measurement arrives one to two frame periods after it.
 
+Faults (--camera-drop P, --camera-occlude T0:T1). Each frame the camera takes is lost
+with probability `drop` (its own seeded stream, `seed`): nothing is rendered and nothing
+is delivered for it, as a webcam that skips a frame; the tracker's `latest` stays the
+frame before. A frame captured inside an `occlude` window [t0, t1] of simulated time is
+delivered as a frame in which nothing is seen (seen False, no faces; nothing is rendered
+or detected), as when the fingers or a hand hide the marker; `snapshot` (atk_scan) taken
+in such a window sees a featureless grey image. `stats` counts both.
+
 Noise (`CameraNoise`, the --camera-noise level L): the image is blurred with a Gaussian
 of sigma 0.7 L px (focus and motion blur of a cheap webcam), then white Gaussian noise of
 sigma 3 L grey levels is added (sensor noise). The noise is drawn from a seeded bank
@@ -55,7 +63,7 @@ which a few degrees of error do not change.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -85,6 +93,8 @@ SAME_FACE_M = 0.02
 SAME_CUBE_EDGES = 0.5
 """Detections whose implied cube centres are within this many cube edges are one cube
 (cubes 5 mm apart have centres 1.1 edges apart)."""
+DROP_STREAM = 0x64726F70
+"""Second word of the drop stream's seed, so that drops and image noise are independent."""
 WINDOW_GROWTH = 1.0
 WINDOW_MIN_PX = 24.0
 _UP = np.array([0.0, 0.0, 1.0])
@@ -185,7 +195,32 @@ class _Face:
 @dataclass
 class TrackerStats:
     frames: int = 0
+    """Frames rendered and processed (each with its detection time in detect_s)."""
     detect_s: list[float] = field(default_factory=list)
+    dropped: int = 0
+    """Frames lost (--camera-drop): no measurement at all."""
+    occluded: int = 0
+    """Frames inside an occlusion window (--camera-occlude): delivered, nothing seen."""
+
+
+def check_faults(
+    drop: float, occlude: Sequence[Sequence[float]]
+) -> tuple[float, tuple[tuple[float, float], ...]]:
+    """The camera faults, checked: the drop probability in [0, 1), the occlusion windows
+    as (t0, t1) with 0 <= t0 < t1, both finite; ValueError saying what is wrong."""
+    drop = float(drop)
+    if not 0.0 <= drop < 1.0:
+        raise ValueError(f"the frame drop probability is from 0 to below 1, got {drop:g}")
+    windows = []
+    for w in occlude:
+        try:
+            t0, t1 = (float(t) for t in w)
+        except (TypeError, ValueError):
+            raise ValueError(f"an occlusion window is [t0, t1] in s, got {w!r}") from None
+        if not (math.isfinite(t0) and math.isfinite(t1) and 0.0 <= t0 < t1):
+            raise ValueError(f"an occlusion window needs 0 <= t0 < t1 (s), got {w!r}")
+        windows.append((t0, t1))
+    return drop, tuple(windows)
 
 
 class Tracker:
@@ -205,6 +240,8 @@ class Tracker:
         skip_while_moving: bool = True,
         face: str = "side",
         cube_size: float = 0.05,
+        drop: float = 0.0,
+        occlude: Sequence[Sequence[float]] = (),
     ) -> None:
         import cv2
 
@@ -226,6 +263,9 @@ class Tracker:
         self.latency = latency_frames * self.period
         intr = camera.intrinsics
         self.noise = CameraNoise(noise, (intr.height, intr.width), seed)
+        self.drop, self.occlude = check_faults(drop, occlude)
+        """Fault injection (module docstring): P(frame lost), windows with nothing seen."""
+        self._drop_rng = np.random.default_rng(None if seed is None else [seed, DROP_STREAM])
         self._gray = np.empty((intr.height, intr.width), np.uint8)
         self.pattern: str | None = None
         self.marker: int | None = None
@@ -288,6 +328,8 @@ class Tracker:
         if now >= self._next_frame * self.period - 1e-9:
             m = self._capture(self._next_frame, now)
             self._next_frame = math.floor(now * self.rate + 1e-9) + 1
+            if m is None:  # lost
+                return delivered
             if self.latency <= 0.0:
                 self._deliver(m)
                 delivered = m
@@ -303,12 +345,23 @@ class Tracker:
 
     # --- one frame -------------------------------------------------------------------
 
-    def _capture(self, k: int, now: float) -> Measurement:
+    def occluded(self, t: float) -> bool:
+        """Whether `t` (simulated s) is inside an occlusion window."""
+        return any(t0 <= t <= t1 for t0, t1 in self.occlude)
+
+    def _capture(self, k: int, now: float) -> Measurement | None:
+        """Frame k taken now: its measurement, None when it is lost (--camera-drop)."""
         import time
 
         from matrol.motion.pose import pose_to_matrix
 
+        if self.drop > 0.0 and self._drop_rng.random() < self.drop:
+            self.stats.dropped += 1
+            return None
         T_r = pose_to_matrix(self._tcp_pose())
+        if self.occlude and self.occluded(now):
+            self.stats.occluded += 1
+            return Measurement(k, now, T_r, False)
         image = self.camera.capture()
         t0 = time.perf_counter()
         m = self._measure(self._noisy_gray(image), k, now, T_r)
@@ -325,13 +378,18 @@ class Tracker:
             gray = self._gray
         return self.noise.apply(gray)
 
-    def snapshot(self) -> tuple[NDArray[np.uint8], Array]:
+    def snapshot(self, now: float | None = None) -> tuple[NDArray[np.uint8], Array]:
         """One frame now, outside the clock (atk_scan): the noisy grey image and the TCP
-        pose T_r (4x4) it was taken at. The tracked pattern's state is not touched."""
+        pose T_r (4x4) it was taken at. The tracked pattern's state is not touched. It is
+        never dropped; taken at a time `now` inside an occlusion window it is a
+        featureless grey image."""
         from matrol.motion.pose import pose_to_matrix
 
         T_r = pose_to_matrix(self._tcp_pose())
-        return self._noisy_gray(self.camera.capture()), T_r
+        image = self._noisy_gray(self.camera.capture())
+        if now is not None and self.occlude and self.occluded(now):
+            image = np.full_like(image, 128)
+        return image, T_r
 
     def _measure(self, gray: NDArray[np.uint8], k: int, now: float, T_r: Array) -> Measurement:
         T_cam = T_r @ self.camera.mount

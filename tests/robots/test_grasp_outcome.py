@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+
 import numpy as np
 import pytest
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -135,3 +136,91 @@ def test_noise_is_seeded_and_bounded():
     assert CameraNoise(0.0, img.shape).apply(img) is img
     with pytest.raises(ValueError):
         CameraNoise(-1.0, img.shape)
+
+
+# --- camera faults: lost frames (--camera-drop) and occlusion (--camera-occlude) ---------
+
+
+@pytest.mark.parametrize(
+    ("drop", "occlude", "message"),
+    [
+        (-0.1, (), "drop probability"),
+        (1.0, (), "drop probability"),
+        (math.nan, (), "drop probability"),
+        (0.0, [(0.5, 0.5)], "0 <= t0 < t1"),
+        (0.0, [(-1.0, 0.5)], "0 <= t0 < t1"),
+        (0.0, [(0.0, math.inf)], "0 <= t0 < t1"),
+        (0.0, [(0.1, 0.2, 0.3)], "[t0, t1]"),
+        (0.0, ["ab"], "[t0, t1]"),
+    ],
+)
+def test_bad_faults_are_refused(drop, occlude, message):
+    with pytest.raises(ValueError, match=re.escape(message)):
+        _tracker(CountingCamera(), lambda: np.array(OBSERVE), drop=drop, occlude=occlude)
+
+
+def _frames(tr, seconds: float, start: float = 0.0):
+    """Delivered measurements over `seconds` of 1 kHz ticks after selecting 'A'."""
+    tr.select("A", start)
+    out = []
+    for k in range(1, round(seconds * 1000) + 1):
+        m = tr.tick(start + k * 1e-3)
+        if m is not None:
+            out.append(m)
+    return out
+
+
+def test_a_lost_frame_is_no_measurement_at_all():
+    """Each frame is lost with probability P, from its own seeded stream: lost frames are
+    neither rendered nor delivered, and the same seed loses the same frames."""
+    runs = []
+    for _ in range(2):
+        cam = CountingCamera()
+        tr = _tracker(cam, lambda: np.array(OBSERVE), drop=0.3, seed=5)
+        ms = _frames(tr, 10.0)
+        assert tr.stats.dropped + cam.captures == 301  # frames k / 30 s, k = 0..300
+        assert cam.captures == tr.stats.frames
+        assert cam.captures - 2 <= len(ms) < cam.captures  # the last ones are in flight
+        runs.append(([m.frame for m in ms], tr.stats.dropped))
+    assert runs[0] == runs[1]
+    frames, lost = runs[0]
+    assert 0.22 * 301 < lost < 0.38 * 301  # 3 sigma of a binomial(301, 0.3)
+    assert len(set(frames)) == len(frames) and frames == sorted(frames)
+    other = _tracker(CountingCamera(), lambda: np.array(OBSERVE), drop=0.3, seed=6)
+    assert [m.frame for m in _frames(other, 10.0)] != frames
+
+
+def test_no_drop_draws_nothing_and_loses_nothing():
+    cam = CountingCamera()
+    tr = _tracker(cam, lambda: np.array(OBSERVE), seed=5)
+    _frames(tr, 1.0)
+    assert tr.stats.dropped == 0 and cam.captures == 31
+
+
+def test_an_occluded_frame_is_delivered_seeing_nothing():
+    """A cube in full view is seen in every frame except those captured inside the
+    window; those come on the clock (not rendered) and see nothing; then it is seen again."""
+    cube = cube_pose(-0.62, 0.05, 0.2)
+    tcp = _goal_tcp(cube)
+    faces = cube_faces(cube, markers.marker_id("A"), 0.05)
+    cam = SyntheticCamera(INTRINSICS, MOUNT, lambda: tcp, faces)
+    tr = _tracker(cam, lambda: tcp, occlude=[(0.3, 0.5), (0.8, 0.85)])
+    ms = _frames(tr, 1.2)
+    blind = [m for m in ms if tr.occluded(m.t_capture)]
+    assert [round(m.t_capture * 30) for m in blind] == [9, 10, 11, 12, 13, 14, 15, 24, 25]
+    assert not any(m.seen or m.faces for m in blind)
+    assert all(m.seen for m in ms if m not in blind)
+    assert tr.stats.occluded == 9 and tr.stats.frames + 9 == 37  # frames k = 0..36
+    assert tr.last_seen is ms[-1]
+
+
+def test_an_occluded_scan_sees_a_blank_image():
+    cube = cube_pose(-0.62, 0.05, 0.2)
+    tcp = _goal_tcp(cube)
+    faces = cube_faces(cube, markers.marker_id("A"), 0.05)
+    cam = SyntheticCamera(INTRINSICS, MOUNT, lambda: tcp, faces)
+    tr = _tracker(cam, lambda: tcp, occlude=[(1.0, 2.0)], noise=0.0)
+    seen, _ = tr.snapshot(0.5)
+    blind, _ = tr.snapshot(1.5)
+    assert float(seen.std()) > 10.0
+    assert float(blind.std()) == 0.0
