@@ -19,6 +19,8 @@ servo nears its end (3.1 mm at 0.5 s, 2.1 mm at 0.6 s, where the watch decides).
 A GRIP 0 that closes on nothing adds warning W301 at the GRIP statement's line
 (`Run.warn`); the run goes on, as the program asked. Only GRIP 0 (a command of 0 or less,
 clamped to 0) is a grasp: a partial opening positions the fingers, it does not grasp.
+Two GRIPs in one tick's slice (no DELAY or motion between them) are one command to the
+fingers, and the watch sees only the last.
 """
 
 from __future__ import annotations
