@@ -52,6 +52,7 @@ CODES: dict[str, str] = {
     "R002": "safety stop",
     "R003": "time limit reached",
     "R004": "internal error (a bug in matrol)",
+    "R005": "a `!` block ran too long (escape watchdog)",
 }
 
 

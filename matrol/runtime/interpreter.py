@@ -220,10 +220,9 @@ class Interpreter:
             raise MatrolError(exc.diagnostics, program.source) from None
         self.frames: dict[int | str, np.ndarray] = {} if frames is None else frames
         self.global_names: list[str] = [] if global_names is None else global_names
-        self.span = ast.Span(program.path, 0, 0, 0, 0)
-        """Where the statement running now stands, in its own file (an INCLUDEd one's
-        path for a library procedure): for diagnostics, logs, the live view and captions.
-        Line 0 until the first statement runs."""
+        self.op: Op | None = None
+        """The operation running now (None before the first)."""
+        self._no_span = ast.Span(program.path, 0, 0, 0, 0)
         self.trace: Callable[[Op], None] | None = None
         """Called with each operation before it runs (--trace); set before the first tick."""
         self.finished = False
@@ -235,9 +234,29 @@ class Interpreter:
         namespace[HERE_FN] = self._here
 
     @property
+    def span(self) -> ast.Span:
+        """Where the statement running now stands, in its own file (an INCLUDEd one's
+        path for a library procedure): for diagnostics, logs, the live view and captions.
+        Line 0 until the first statement runs."""
+        op = self.op
+        return self._no_span if op is None else op.span
+
+    @property
     def line(self) -> int:
         """The line of `span` (0 before the first statement)."""
         return self.span.line
+
+    def escape_span(self, exc: BaseException) -> ast.Span | None:
+        """The `!` line that was running when `exc` went through the current escape."""
+        op = self.op
+        if op is None or op.kind != "escape":
+            return None
+        stmt: ast.Escape = op.b
+        line_no = _escape_lineno(exc, _escape_filename(stmt))
+        if line_no is None or not 1 <= line_no <= len(stmt.lines):
+            return None
+        line = stmt.lines[line_no - 1]
+        return ast.Span(op.span.path, line.line, line.col, line.line, line.col + len(line.code))
 
     # --- helpers the compiled code calls ---------------------------------------------
 
@@ -261,7 +280,7 @@ class Interpreter:
         trace = self.trace
         while pc < n:
             op = ops[pc]
-            self.span = op.span
+            self.op = op
             if trace is not None:
                 trace(op)
             try:
@@ -495,13 +514,7 @@ class Interpreter:
         message = _describe(exc)
         kind = "motion" if isinstance(exc, MotionError) else "runtime"
         if op.kind == "escape":
-            stmt: ast.Escape = op.b
-            line_no = _escape_lineno(exc, _escape_filename(stmt))
-            if line_no is not None and 1 <= line_no <= len(stmt.lines):
-                line = stmt.lines[line_no - 1]
-                span = ast.Span(
-                    span.path, line.line, line.col, line.line, line.col + len(line.code)
-                )
+            span = self.escape_span(exc) or span
             message = f"in `!` escape: {type(exc).__name__}: {exc}"
         if isinstance(exc, ProgramAbort):  # error('...'): the program's words, as written
             message = str(exc)

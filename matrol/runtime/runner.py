@@ -20,6 +20,7 @@ from matrol.robots.backend import Backend, SafetyStop
 from matrol.runtime.builtins import make_namespace
 from matrol.runtime.interpreter import Interpreter, ProgramError
 from matrol.runtime.scheduler import Scheduler, Task
+from matrol.runtime.watchdog import EscapeTimeout, WallTimeLimit, Watchdog
 
 STOP_TIMEOUT_S = 3.0
 """Longest a smooth stop may take after an error before the run ends anyway."""
@@ -33,6 +34,10 @@ class RunOptions:
     """GLOBALs set before the program starts (--set NAME=VALUE), as values."""
     seed: int | None = None
     """The scene's seed, for the report."""
+    escape_timeout: float | None = None
+    """Wall seconds a tick (a `!` block) may take before the run ends (None: no limit)."""
+    max_wall: float | None = None
+    """Wall seconds the whole run may take (None: no limit)."""
 
 
 class Run:
@@ -54,9 +59,16 @@ class Run:
         self.status = "pending"
         self.error: Diagnostic | None = None
         self.error_kind: str | None = None
+        self.warnings: list[Diagnostic] = []
+        """What went on that the program should hear of, at its line (a GRIP that closed
+        on nothing, a FORCE motion that ended short of contact, ...): `warn()` adds one."""
         self.internal_error: BaseException | None = None
         """A bug of matrol's that ended the run (kind "internal"), for --debug."""
         self.wall_time = 0.0
+
+    def warn(self, code: str, message: str, span: ast.Span, hint: str = "") -> None:
+        """A runtime warning at `span` (printed by the front end, kept in the report)."""
+        self.warnings.append(Diagnostic(Severity.WARNING, code, message, span, hint=hint))
 
     def load(self, interpreter: Interpreter) -> None:
         """Make `interpreter` the program this run executes next, on the same arm, clock
@@ -74,20 +86,40 @@ class Run:
         max_time = self.options.max_time
         sched = self.scheduler
         self.status, self.error, self.error_kind = "running", None, None
+        self.warnings.clear()
+        opts = self.options
         start = time.perf_counter()
         try:
-            while not sched.done:
-                sched.tick()
-                if max_time is not None and self.backend.time > max_time:
-                    self._fail(
-                        "R003",
-                        f"time limit of {max_time:g} s (simulated) reached",
-                        "limit",
-                        "raise --max-time, or look for a loop that never ends",
-                    )
-                    break
-            else:
-                self.status = "ok"
+            with Watchdog(lambda: sched.ticks, opts.escape_timeout, opts.max_wall):
+                while not sched.done:
+                    sched.tick()
+                    if max_time is not None and self.backend.time > max_time:
+                        self._fail(
+                            "R003",
+                            f"time limit of {max_time:g} s (simulated) reached",
+                            "limit",
+                            "raise --max-time, or look for a loop that never ends",
+                        )
+                        break
+                else:
+                    self.status = "ok"
+        except EscapeTimeout as exc:
+            self._fail(
+                "R005",
+                f"{self._running()} ran {opts.escape_timeout:.1f} s without returning; the "
+                "robot is not controlled while an escape runs",
+                "watchdog",
+                "make the escape return within a tick: loop in MatRoL (REPEAT ... UNTIL) "
+                "so that time passes, or raise --escape-timeout",
+                span=self.interpreter.escape_span(exc),
+            )
+        except WallTimeLimit:
+            self._fail(
+                "R003",
+                f"wall-time limit of {opts.max_wall:g} s reached",
+                "limit",
+                "raise --max-wall, or look for a loop that never ends",
+            )
         except ProgramError as exc:
             self.error, self.error_kind = exc.diagnostic, exc.kind
             self.status = "error"
@@ -110,8 +142,16 @@ class Run:
             self.wall_time = time.perf_counter() - start
         return self.status
 
-    def _fail(self, code: str, message: str, kind: str, hint: str = "", brake: bool = True):
-        span = self._current_span()
+    def _fail(
+        self,
+        code: str,
+        message: str,
+        kind: str,
+        hint: str = "",
+        brake: bool = True,
+        span: ast.Span | None = None,
+    ):
+        span = span or self._current_span()
         self.error = Diagnostic(Severity.ERROR, code, message, span, hint=hint)
         self.error_kind = kind
         self.status = "error"
@@ -119,6 +159,11 @@ class Run:
             self._stop()
         else:  # a protective stop: the backend has stopped the arm itself
             self.arm.hold_here()
+
+    def _running(self) -> str:
+        """What held the tick: "the `!` block" when an escape runs, else "the tick"."""
+        op = self.interpreter.op
+        return "the `!` block" if op is not None and op.kind == "escape" else "a tick"
 
     def _current_span(self) -> ast.Span:
         """The statement running now, in its own file (line 1 before the first)."""
