@@ -93,6 +93,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="plot joints against their limits, the TCP path, tracking and servo errors "
         "(the paper's Fig. 7); .png or .svg",
     )  # fmt: skip
+    run.add_argument(
+        "--max-wall", type=float, default=None, metavar="S",
+        help="wall-time limit for the whole run (the robot brakes and the report is written)",
+    )  # fmt: skip
     run.add_argument("--view", action="store_true", help="open MuJoCo's viewer (needs a display)")
     run.add_argument(
         "--record", type=Path, metavar="FILE.mp4|.gif",
@@ -193,11 +197,40 @@ def _add_world(parser: argparse.ArgumentParser) -> None:
         "--cubes", metavar="LETTERS", help="letter cubes in the scene, repeats allowed (ABC)"
     )
     parser.add_argument(
+        "--camera-drop", type=float, default=0.0, metavar="P",
+        help="lose each wrist-camera frame with probability P (seeded by --seed)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--camera-occlude", action="append", default=[], type=_window, metavar="T0:T1",
+        help="no marker visible from T0 to T1 s of simulated time (repeatable)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--start", metavar="POSTURE",
+        help="where the arm starts: home (the default, docs/conventions.md), a posture "
+        "the scene names (observation in scene word), or a frame '[x y z qw qx qy qz]'",
+    )  # fmt: skip
+    parser.add_argument(
+        "--escape-timeout", type=float, default=2.0, metavar="S",
+        help="end the run when a ! block runs S seconds of wall time without returning "
+        "(the robot is not controlled meanwhile; default 2)",
+    )  # fmt: skip
+    parser.add_argument(
         "--max-force",
         type=float,
         metavar="N",
         help="protective stop: wrist force limit in newtons (default 60)",
     )
+
+
+def _window(text: str) -> list[float]:
+    """--camera-occlude T0:T1 -> [T0, T1] (its range is checked with the spec)."""
+    t0, sep, t1 = text.partition(":")
+    try:
+        if not sep:
+            raise ValueError
+        return [float(t0), float(t1)]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected T0:T1 in seconds, got {text!r}") from None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -322,9 +355,13 @@ def world_spec(args) -> RunSpec:
         seed=args.seed,
         cubes=args.cubes,
         max_force=args.max_force,
+        start=args.start,
         rate=args.rate,
+        escape_timeout=args.escape_timeout,
         camera_rate=args.camera_rate,
         camera_noise=args.camera_noise,
+        camera_drop=args.camera_drop,
+        camera_occlude=args.camera_occlude,
     )
 
 
@@ -341,6 +378,7 @@ def spec_from_args(args) -> RunSpec:
         view=args.view,
         set=dict(parse_assignment(s) for s in args.set),
         max_time=args.max_time,
+        max_wall=args.max_wall,
         report=path(args.report),
         log=path(args.log),
         log_every=args.log_every,
@@ -385,6 +423,7 @@ def cmd_run(args) -> int:
             raise UsageError(f"--plot: cannot write {spec.plot}: {exc.strerror or exc}") from None
         if not args.quiet:
             print(f"wrote {out}", file=sys.stderr)
+    _print_diagnostics(run.warnings, sources)
     if run.error is not None:
         _print_diagnostics([run.error], sources)
     if not args.quiet:

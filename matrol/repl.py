@@ -173,6 +173,7 @@ class ReplSession:
         if self._pace is not None:
             self._pace.restart(self.backend.time)
         status = self.run.execute()
+        self._print_diags(self.run.warnings, program.sources)
         if self.run.error is not None:
             self._print_diags([self.run.error], program.sources)
         elif status == "interrupted":

@@ -306,4 +306,6 @@ def test_a_stated_option_that_is_not_a_scene_option_is_a_usage_error(tmp_path, c
     path = write(tmp_path, "p.mrl", "% matrol run: --scene word --max-force 5\nx = 1\n")
     assert main(["run", str(path), "--sim"]) == 2
     err = capsys.readouterr().err
-    assert f"{path}:1: a program may state --scene, --cubes and --start only, not '--max-force'" in err
+    assert (
+        f"{path}:1: a program may state --scene, --cubes and --start only, not '--max-force'" in err
+    )

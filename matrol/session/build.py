@@ -120,7 +120,13 @@ class Session:
         if backend is None:
             backend = _create_backend(spec, prepared.backend_options)
         self.backend = backend
-        options = RunOptions(max_time=spec.max_time, globals=prepared.globals, seed=spec.seed)
+        options = RunOptions(
+            max_time=spec.max_time,
+            globals=prepared.globals,
+            seed=spec.seed,
+            escape_timeout=spec.escape_timeout,
+            max_wall=spec.max_wall,
+        )
         self.run = run = Run(self.program, backend, options)
         run.vision = attach(run, spec.camera_rate, spec.camera_noise, spec.seed,
                             drop=spec.camera_drop, occlude=spec.camera_occlude)  # fmt: skip
@@ -331,7 +337,8 @@ def _names_in(expr: ast.Expr) -> bool:
 
 def stated_scene_options(program: ast.Program) -> dict:
     """The simulated cell a program asks for on a `% matrol run: --scene word [--cubes
-    LETTERS]` line among its leading comments: {"scene": ..., "cubes": ...} as given."""
+    LETTERS] [--start POSTURE]` line among its leading comments: {"scene": ..., "cubes":
+    ..., "start": ...} as given."""
     for number, line in enumerate(program.source.split("\n"), start=1):
         text = line.strip()
         if not text:
@@ -344,14 +351,15 @@ def stated_scene_options(program: ast.Program) -> dict:
             )
             parser.add_argument("--scene")
             parser.add_argument("--cubes")
+            parser.add_argument("--start")
             try:
                 stated, rest = parser.parse_known_args(shlex.split(m[1]))
             except (argparse.ArgumentError, ValueError) as exc:
                 raise UsageError(f"{program.path}:{number}: {exc}") from None
             if rest:
                 raise UsageError(
-                    f"{program.path}:{number}: a program may state --scene and --cubes "
-                    f"only, not {rest[0]!r}"
+                    f"{program.path}:{number}: a program may state --scene, --cubes and "
+                    f"--start only, not {rest[0]!r}"
                 )
             return {k: v for k, v in vars(stated).items() if v is not None}
     return {}
@@ -399,18 +407,20 @@ def constant_expr(expr: ast.Expr) -> object:
 
 
 def backend_options(spec: RunSpec, program: ast.Program) -> dict:
-    """create_backend's options: the spec's scene, seed, cubes, force limit and viewer,
-    the scene (and cubes) the program states when the spec names none, and scene
-    "placed"'s cube poses."""
-    if spec.backend != "mujoco":
-        return {}
+    """create_backend's options: the spec's scene, seed, cubes, force limit, viewer and
+    start, what the program states on its `% matrol run:` line when the spec names no
+    scene (the scene, its cubes, the start: the command line wins; on mujoco only, as
+    the line describes a simulated cell), and scene "placed"'s cube poses."""
+    if spec.backend != "mujoco":  # the line states a simulated cell: not for this one
+        return {} if spec.start is None else {"start": spec.start}
+    stated = stated_scene_options(program) if spec.scene is None else {}
+    start = spec.start if spec.start is not None else stated.get("start")
     scene, cubes = spec.scene, spec.cubes
-    if scene is None:
-        stated = stated_scene_options(program)
+    if spec.scene is None:
         scene = stated.get("scene")
         cubes = cubes or stated.get("cubes")
     options = {"scene": scene, "cubes": cubes, "max_force": spec.max_force, "seed": spec.seed,
-               "view": spec.view}  # fmt: skip
+               "view": spec.view, "start": start}  # fmt: skip
     options = {k: v for k, v in options.items() if v is not None}
     if scene == "placed":
         options["poses"] = stated_cube_poses(program)

@@ -62,14 +62,25 @@ class RunSpec:
     set: dict[str, object] = field(default_factory=dict)
     """GLOBALs set before the program starts: a MatRoL constant's text ("[1 2 3]",
     "0.5", "'a b'"), a plain word (text), or a JSON number or list."""
+    start: str | None = None
+    """Where the arm starts: None or "home" (the one documented start posture), a posture
+    the scene names ("observation" in scene word), or a frame "[x y z qw qx qy qz]"."""
     rate: float = 1000.0
     """Control rate, Hz."""
     max_time: float | None = None
     """Simulated-time limit, s (None: none)."""
+    max_wall: float | None = None
+    """Wall-time limit for the whole run, s (None: none)."""
+    escape_timeout: float = 2.0
+    """Longest a `!` block (or one tick's slice) may run without returning, wall s."""
     camera_rate: float = 30.0
     """Wrist-camera frames per simulated second."""
     camera_noise: float = 1.0
     """Wrist-camera blur and noise: 0 perfect, 1 a cheap webcam."""
+    camera_drop: float = 0.0
+    """Probability that a camera frame is lost (seeded by `seed`)."""
+    camera_occlude: list[list[float]] = field(default_factory=list)
+    """Windows [t0, t1] of simulated time in which no marker is visible."""
     report: str | None = None
     """Where to write the JSON run report (written in every outcome)."""
     log: str | None = None
@@ -159,6 +170,9 @@ class Range:
 RANGES: dict[str, Range] = {
     "rate": Range("--rate", "a control rate above 0 and at most 10000 Hz", 0.0, 10000.0, True),
     "max_time": Range("--max-time", "a time above 0 s", 0.0, None, True),
+    "max_wall": Range("--max-wall", "a time above 0 s", 0.0, None, True),
+    "escape_timeout": Range("--escape-timeout", "a time above 0 s", 0.0, None, True),
+    "camera_drop": Range("--camera-drop", "a probability from 0 to below 1", 0.0, 0.999),
     "seed": Range("--seed", "a whole number from 0 to 2**32 - 1", 0, 2**32 - 1, integer=True),
     "max_force": Range("--max-force", "a force above 0 N", 0.0, None, True),
     "camera_rate": Range(
@@ -197,6 +211,16 @@ def check(spec: RunSpec) -> None:
         if given:
             raise UsageError(
                 f"{', '.join(given)}: only the mujoco backend has a scene to set up or film"
+            )
+    for window in spec.camera_occlude:
+        ok = isinstance(window, (list, tuple)) and len(window) == 2
+        if ok:
+            t0, t1 = window
+            ok = all(isinstance(t, (int, float)) and math.isfinite(t) for t in (t0, t1))
+            ok = ok and 0.0 <= t0 < t1
+        if not ok:
+            raise UsageError(
+                f"--camera-occlude takes T0:T1, simulated seconds with 0 <= T0 < T1, got {window!r}"
             )
     if spec.cubes is not None and not (spec.cubes.isascii() and spec.cubes.isalpha()):
         raise UsageError(f"--cubes takes letters A to Z, got {spec.cubes!r}")

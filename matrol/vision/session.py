@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 
 from matrol.motion.pose import pose_to_matrix, transform_inverse
 from matrol.robots.backend import ObjectPoses, WristCamera
+from matrol.runtime.watchdog import exempt
 from matrol.vision.servo import ServoStep, pose_errors
 
 Array = NDArray[np.float64]
@@ -128,20 +129,25 @@ class VisionSession:
     def ensure_tracker(self):
         """The tracker, built on first use (imports cv2, creates the renderer)."""
         if self.tracker is None:
-            from matrol.robots import markers
-            from matrol.vision.detect import MarkerDetector
-            from matrol.vision.tracker import Tracker
-
-            cam = self.camera = self._camera_factory()
-            side = getattr(cam, "marker_length", None) or self.config.marker_length
-            detector = MarkerDetector(markers.DICTIONARY, cam.intrinsics, side)
-            self.tracker = Tracker(
-                cam, detector, markers.marker_id, self.arm.here, rate=self.rate,
-                latency_frames=self.latency_frames, noise=self.noise, seed=self.seed,
-                face=self.config.face, cube_size=self.config.cube_size, drop=self.drop,
-                occlude=self.occlude,
-            )  # fmt: skip
+            with exempt():  # cv2's import and the renderer: matrol's set-up, not the program's
+                self._build_tracker()
         return self.tracker
+
+    def _build_tracker(self) -> None:
+        from matrol.robots import markers
+        from matrol.vision.detect import MarkerDetector
+        from matrol.vision.tracker import Tracker
+
+        cam = self.camera = self._camera_factory()
+        cam.capture()  # the renderer's creation (EGL) is set-up too: not in a later tick
+        side = getattr(cam, "marker_length", None) or self.config.marker_length
+        detector = MarkerDetector(markers.DICTIONARY, cam.intrinsics, side)
+        self.tracker = Tracker(
+            cam, detector, markers.marker_id, self.arm.here, rate=self.rate,
+            latency_frames=self.latency_frames, noise=self.noise, seed=self.seed,
+            face=self.config.face, cube_size=self.config.cube_size, drop=self.drop,
+            occlude=self.occlude,
+        )  # fmt: skip
 
     def scan(self) -> list:
         """atk_scan: the cubes in one frame taken now (matrol.vision.scan), sorted by

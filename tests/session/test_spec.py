@@ -114,7 +114,9 @@ def test_placed_needs_constant_cube_frames():
 
 def test_a_stated_option_of_the_wrong_kind_names_its_line():
     source = "% a game\n% matrol run: --scene word --seed 3\nx = 1\n"
-    with pytest.raises(UsageError, match="p.mrl:2: a program may state --scene, --cubes and --start"):
+    with pytest.raises(
+        UsageError, match="p.mrl:2: a program may state --scene, --cubes and --start"
+    ):
         prepare(RunSpec(program="p.mrl", source=source))
 
 
