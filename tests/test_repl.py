@@ -195,3 +195,33 @@ def test_run_in_the_repl_releases_cube_a_at_frame_2() -> None:
 def test_a_bad_world_option_is_a_usage_error() -> None:
     with pytest.raises(UsageError, match="--camera-rate"):
         ReplSession(RunSpec(backend="kinematic", camera_rate=0.0), realtime=False)
+
+
+def test_an_escape_that_does_not_return_is_stopped_and_the_repl_goes_on(tmp_path) -> None:
+    """Ctrl-C interrupts a running escape; the escape watchdog ends one that hangs; the
+    session survives both."""
+    child = pexpect.spawn(
+        sys.executable,
+        ["-m", "matrol", "repl", "--backend", "kinematic", "--escape-timeout", "6",
+         "--history", str(tmp_path / "h")],
+        encoding="utf-8", timeout=30, dimensions=(40, 120),
+        env={"TERM": "xterm", "PATH": "/usr/bin:/bin", "HOME": str(tmp_path)},
+    )  # fmt: skip
+    try:
+        child.expect(PROMPT)
+        child.sendline("! print('spinning'); exec('while True: pass')")
+        child.expect("spinning")
+        # prompt_toolkit hands the terminal back (Ctrl-C as a signal again) only once its
+        # cursor-position request has timed out, which pexpect never answers
+        time.sleep(2.0)
+        child.sendintr()
+        child.expect("interrupted: the robot braked to a stop")
+        child.expect(PROMPT)
+        child.sendline("! while True: pass")
+        child.expect(r"<repl \d+>:1:3: error\[R005\]: the `!` block ran 6.0 s without returning")
+        child.expect(PROMPT)
+        child.sendline("! print('still', 6 * 7)")
+        child.expect("still 42")
+        child.expect(PROMPT)
+    finally:
+        child.close(force=True)
