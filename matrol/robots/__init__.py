@@ -6,7 +6,9 @@ BACKENDS = ("kinematic", "mujoco")
 DEFAULT_SIMULATOR = "mujoco"
 """What `matrol run` and `matrol repl` use without --backend."""
 
-MUJOCO_OPTIONS = ("seed", "cubes", "scene", "poses", "min_gap", "max_force", "view")
+MUJOCO_OPTIONS = ("seed", "cubes", "scene", "poses", "min_gap", "max_force", "view", "start")
+HOME = "home"
+"""The start posture of every backend and scene: pa10.xml's keyframe "home" (q_home)."""
 
 
 def prefer_offscreen() -> None:
@@ -25,6 +27,12 @@ def prefer_offscreen() -> None:
 def create_backend(name: str, rate_hz: float = 1000.0, robot: str = "pa10", **options):
     """A backend by name. Heavy imports (pinocchio, mujoco) happen only here.
 
+    Both backends take `start`, where the arm starts (start_posture): "home" (the
+    model's home), a posture name the scene offers (scene.POSTURES), or a MatRoL frame
+    [x y z qw qx qy qz] (a sequence, or its text "[0.1 0 1.2 1 0 0 0]"); None: the
+    scene's own start (scene.START_Q: FRAME 1 in "default", the observation in "word"),
+    else home.
+
     mujoco options: scene ("default", "placed", "empty", "word"), seed (int), cubes
     (letters, repeats allowed), poses ({cube key: [x y z qw qx qy qz]}, scene "placed"),
     min_gap (m, scene "word": the least distance between scattered cubes), max_force (N,
@@ -35,9 +43,12 @@ def create_backend(name: str, rate_hz: float = 1000.0, robot: str = "pa10", **op
     if name == "kinematic":
         from matrol.robots.kinematic import KinematicBackend
 
+        start = options.pop("start", None)
         if options:
             raise ValueError(f"the kinematic backend takes no options: {sorted(options)}")
-        return KinematicBackend(RobotModel.load(robot), rate_hz)
+        model = RobotModel.load(robot)
+        q0 = start_posture(model, start, {}, "the kinematic backend")
+        return KinematicBackend(model, rate_hz, q0=q0)
     if name == "mujoco":
         unknown = sorted(set(options) - set(MUJOCO_OPTIONS))
         if unknown:
@@ -63,11 +74,75 @@ def create_backend(name: str, rate_hz: float = 1000.0, robot: str = "pa10", **op
             poses=options.get("poses"),
             min_gap=options.get("min_gap"),
         )
+        model = RobotModel.load(robot)
+        start = options.get("start")
+        if start is None and scene.start_q is not None:
+            q0 = scene.start_q  # the scene's own start (scene.START_Q)
+        else:
+            q0 = start_posture(model, start, scene.postures, f"scene {scene.name!r}")
         return MujocoBackend(
-            RobotModel.load(robot),
+            model,
             scene,
             rate_hz,
             max_force=given("max_force", DEFAULT_MAX_FORCE),
             view=view,
+            q0=q0,
         )
     raise ValueError(f"unknown backend {name!r}; choose one of: {', '.join(BACKENDS)}")
+
+
+def start_posture(model, start, postures: dict, where: str):
+    """The joint positions `start` names: None or "home", model.q_home; a name in
+    `postures` (a scene's, scene.POSTURES), those joints; a MatRoL frame [x y z qw qx qy
+    qz] (a sequence of 7 numbers, or its text with brackets, commas or a trailing ' as a
+    program writes it), the IK's solution from home. ValueError with one line otherwise:
+    an unknown name (the message lists what `where` offers), a frame out of reach."""
+    import numpy as np
+
+    if start is None:
+        return model.q_home.copy()
+    frame = None
+    if isinstance(start, str):
+        text = start.strip()
+        if text.lower() == HOME:
+            return model.q_home.copy()
+        if text.lower() in postures:
+            return np.array(postures[text.lower()], dtype=float)
+        if not text or not (text[0] in "[(-+." or text[0].isdigit()):
+            offered = ", ".join([HOME, *postures])
+            raise ValueError(
+                f"no start posture {start!r} on {where}; it offers: {offered}, "
+                "or a frame [x y z qw qx qy qz]"
+            )
+        words = text.strip("[]()'").replace(",", " ").replace(";", " ").split()
+        try:
+            frame = [float(w) for w in words]
+        except ValueError:
+            raise ValueError(
+                f"start frame {start!r} is not [x y z qw qx qy qz] (7 numbers)"
+            ) from None
+    else:
+        frame = start
+    from matrol.motion.pose import frame_to_pose  # the one crossing, frames to poses
+
+    try:
+        pose = frame_to_pose(frame)
+    except ValueError as exc:
+        raise ValueError(f"start frame {_show(frame)}: {exc}") from None
+    result = model.ik(pose)
+    if not result.ok:
+        raise ValueError(
+            f"start frame {_show(frame)} is out of reach (the closest pose found is "
+            f"{result.pos_err * 1000:.1f} mm and {np.degrees(result.ori_err):.1f} deg away)"
+        )
+    return result.q
+
+
+def _show(frame) -> str:
+    """A start frame as one line: [x y z qw qx qy qz]."""
+    try:
+        import numpy as np
+
+        return "[" + " ".join(f"{v:g}" for v in np.asarray(frame, dtype=float).ravel()) + "]"
+    except (TypeError, ValueError):
+        return repr(frame)

@@ -27,8 +27,8 @@ between the robot and the table, top 0.812: the held cube hangs tilted by the ap
 incline (15 deg), its lowest edge 31 mm below its centre, and slides in over the shelf
 with 7 mm to spare. The table is that low, and the cube region that shallow, because on
 `APPRO 2 + [0.05 0 0 0 0 0]` the held cube descends toward FRAME 2 as it crosses the
-table's near edge (x -0.58); the arm starts at FRAME 1 (READY_Q). docs/scene.md has the
-measurements.
+table's near edge (x -0.58); the arm starts at FRAME 1 (READY_Q, the scene's posture
+"frame1"). docs/scene.md has the measurements.
 
 Scene "word" geometry (issue 5). Bench top 0.30, x 0.30..0.90, |y| <= 0.40. The slot row:
 slots on x = SLOT_ROW_X = 0.40 at SLOT_PITCH = 0.07 along y, up to 6 (|y| <= 0.175), in a
@@ -39,7 +39,7 @@ WORD_MIN_GAP = 5 mm apart, measured exactly (`square_gap`). OBSERVATION_FRAME =
 wide); the far bound of the scatter region keeps its corners out of the image corners
 that the open fingers hide. Tool-down picks there need W1 65..73 deg at the grasp and
 below 95 deg 20 cm above it; the observation itself 110.7 deg (docs/scene.md). The arm
-starts there (OBSERVATION_Q).
+starts there (OBSERVATION_Q, the scene's posture "observation").
 
 Tool frame (the flange frame: z = approach axis toward the object; x, y as link7): the
 fingers close along y; the camera sits 45 mm to tool +x of the axis ("above" the fingers
@@ -103,13 +103,14 @@ LISTING_FRAME_2 = (-0.393, 0.0, 0.85, 0.707, 0.0, 0.707, 0.0)
 [x y z qw qx qy qz] at which it releases cube A over the drop shelf (tests/test_outcomes.py
 reads the program and checks that they agree)."""
 READY_Q = (0.0, 0.850426, 0.0, -1.068558, 0.0, -1.352665, 0.0)
-"""Start posture of the default scene: the TCP at the listing's FRAME 1, the arm in its
-x-z plane with the elbow toward +x, away from the cubes (S2 48.7, E1 -61.2, W1 -77.5 deg).
-It keeps the listing's route clear: at FRAME 2 this branch bends W1 by 23 deg and its
-elbow stays high over the robot's base; the other branch (elbow toward the cubes) needs
-W1 = 135 deg at FRAME 1. From the model's home (tool forward and down, TCP at x 0.58,
-z 0.71) the listing's `move 1` cannot start: its straight line turns the tool by 127 deg
-and would take W1 past its limit."""
+"""The listing's FRAME 1 posture (the default scene's posture "frame1"): the TCP at FRAME
+1, the arm in its x-z plane with the elbow toward +x, away from the cubes (S2 48.7, E1
+-61.2, W1 -77.5 deg). It keeps the listing's route clear: at FRAME 2 this branch bends W1
+by 23 deg and its elbow stays high over the robot's base; the other branch (elbow toward
+the cubes) needs W1 = 135 deg at FRAME 1 (the listing fails there: benchmarks/
+bench_start.py). From the model's home (tool forward and down, TCP at x 0.58, z 0.71) the
+listing's `move 1` takes W1 past its limit; the self-motion the plan check then finds
+arrives at FRAME 1 in another posture."""
 BENCH_TOP = 0.30
 """Scene "placed": a low work table, so that the tool can reach cubes from above."""
 BENCH_X = (0.30, 0.90)
@@ -154,11 +155,18 @@ right is +y, a top marker is 46 px wide anywhere in it. The open fingers hide th
 bottom corners (the table beyond x 0.70 at |y| >= 0.19), outside the scatter region. The
 arm reaches it from home with W1 at 110.7 deg (IK)."""
 OBSERVATION_Q = (0.0, 0.309716, 0.0, 0.900495, 0.0, 1.931382, 0.0)
-"""Scene "word" starts the arm here, at OBSERVATION_FRAME (the kinematic IK's solution from
-home, in the arm's vertical plane): a word program can look, and name a missing letter,
-before anything moves."""
-START_Q = {"default": READY_Q, "word": OBSERVATION_Q}
-"""Start postures of the scenes that do not start at the model's home."""
+"""Scene "word"'s posture "observation", at OBSERVATION_FRAME (in the arm's vertical plane),
+where it starts the arm: a word program can look, and name a missing letter, before
+anything moves."""
+POSTURES: dict[str, dict[str, tuple[float, ...]]] = {
+    "default": {"frame1": READY_Q},
+    "word": {"observation": OBSERVATION_Q},
+}
+"""Named start postures each scene offers besides the model's home (create_backend(...,
+start=NAME))."""
+START_Q = {"default": "frame1", "word": "observation"}
+"""The posture a scene starts at when no start is asked for (the others: the model's
+home)."""
 TABLE_THICKNESS = 0.03
 LEG_INSET = 0.03
 FRICTION_SURFACE = 0.6  # wood on wood, tables and cubes
@@ -231,8 +239,11 @@ class Scene:
     """Tool centre of mass in the ft site frame (fingers move symmetrically: it is fixed)."""
     tcp_in_ft: Array
     """TCP position in the ft site frame."""
+    postures: dict[str, Array] = field(default_factory=dict)
+    """Named start postures the scene offers besides home (POSTURES), joint positions."""
     start_q: Array | None = None
-    """Joint positions the arm starts at (None: the model's home)."""
+    """Joint positions the arm starts at when no start is asked for (None: the model's
+    home)."""
     camera_in_tool: Array = field(default_factory=lambda: np.eye(4))
     """4x4 pose of the OpenCV camera frame (x right, y down, z forward) in the TCP frame."""
 
@@ -544,7 +555,8 @@ def build_scene(
         tool_com=tool["com"],
         tcp_in_ft=tool["tcp"],
         camera_in_tool=tool["camera_in_tool"],
-        start_q=np.array(START_Q[name]) if name in START_Q else None,
+        postures={k: np.array(q) for k, q in POSTURES.get(name, {}).items()},
+        start_q=np.array(POSTURES[name][START_Q[name]]) if name in START_Q else None,
         min_gap=min_gap if name == "word" else None,
     )
 

@@ -134,7 +134,7 @@ def test_scenes_compile_with_their_parameters() -> None:
         assert m.body(name).id > 0
     placed = sc.build_scene("placed", poses={"a": [0.5, 0.0, 0.325]})
     assert placed.letters == "A" and placed.parameters()["table_height"] == sc.BENCH_TOP
-    assert placed.start_q is None and default.start_q is not None
+    assert placed.postures == {} and list(default.postures) == ["frame1"]
     empty = sc.build_scene("empty")
     assert empty.cubes == [] and empty.model.nbody == 12  # world, base, 7 links, tool (3)
 

@@ -243,7 +243,7 @@ def test_the_cli_builds_the_word_scene(tmp_path, capsys) -> None:
 
 
 def test_cubes_rest_where_they_were_put(model: RobotModel) -> None:
-    backend = create_backend("mujoco", scene="word", seed=1)
+    backend = create_backend("mujoco", scene="word", seed=1, start="observation")
     try:
         np.testing.assert_allclose(backend.q, sc.OBSERVATION_Q)
         start = {k: v.copy() for k, v in backend.object_poses().items()}
@@ -396,10 +396,11 @@ def test_the_observation_frame_sees_the_extremes(model: RobotModel) -> None:
     assert len(_detect_from_observation(scene, model, 1.0, 0)) == len(places)
 
 
-def test_the_arm_starts_at_the_observation_frame():
-    """A word program can look (and name a missing letter) before anything moves."""
+def test_the_scene_offers_the_observation_posture():
+    """A word program started there (`--start observation`) can look, and name a missing
+    letter, before anything moves."""
     tcp = RobotModel.load().tcp_pose(np.array(sc.OBSERVATION_Q))
     dp, angle = pose_error(tcp, frame_to_pose(sc.OBSERVATION_FRAME))
     assert dp < 1e-5 and angle < 1e-4
     built = sc.build_scene("word", seed=0, cubes="ABC")
-    np.testing.assert_array_equal(built.start_q, sc.OBSERVATION_Q)
+    np.testing.assert_array_equal(built.postures["observation"], sc.OBSERVATION_Q)
