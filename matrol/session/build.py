@@ -35,6 +35,8 @@ from matrol.language.diagnostics import Diagnostic, MatrolError
 from matrol.session.report import RunReport, of_run, refused
 from matrol.session.spec import RunSpec, UsageError, check, record_options
 
+DEFAULT_SEED = 0
+"""The seed of a run that names none (the scene's default too)."""
 PLOT_LOG_HZ = 200
 """Rows per simulated second of the log `--plot` draws from when there is no --log."""
 
@@ -120,15 +122,18 @@ class Session:
         if backend is None:
             backend = _create_backend(spec, prepared.backend_options)
         self.backend = backend
+        # One seed for everything random in a run (the cell, the camera's noise and drops),
+        # 0 when none is given: the same command gives the same run, every time.
+        seed = DEFAULT_SEED if spec.seed is None else spec.seed
         options = RunOptions(
             max_time=spec.max_time,
             globals=prepared.globals,
-            seed=spec.seed,
+            seed=seed,
             escape_timeout=spec.escape_timeout,
             max_wall=spec.max_wall,
         )
         self.run = run = Run(self.program, backend, options)
-        run.vision = attach(run, spec.camera_rate, spec.camera_noise, spec.seed,
+        run.vision = attach(run, spec.camera_rate, spec.camera_noise, seed,
                             drop=spec.camera_drop, occlude=spec.camera_occlude)  # fmt: skip
         grasps.install(run)  # the report's "grasps", W301 (where the gripper is sensed)
         self._log = None
@@ -419,7 +424,8 @@ def backend_options(spec: RunSpec, program: ast.Program) -> dict:
     if spec.scene is None:
         scene = stated.get("scene")
         cubes = cubes or stated.get("cubes")
-    options = {"scene": scene, "cubes": cubes, "max_force": spec.max_force, "seed": spec.seed,
+    seed = DEFAULT_SEED if spec.seed is None else spec.seed
+    options = {"scene": scene, "cubes": cubes, "max_force": spec.max_force, "seed": seed,
                "view": spec.view, "start": start}  # fmt: skip
     options = {k: v for k, v in options.items() if v is not None}
     if scene == "placed":

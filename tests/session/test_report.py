@@ -152,3 +152,35 @@ def test_the_record_caption_names_the_library_line(tmp_path):
     run.execute()  # atk_scan sees nothing on the empty cell: ok or not, the caption counts
     assert "stdlib/cubes.mrl:27: DELAY 0.2" in captions
     assert f"{tmp_path / 'p.mrl'}:4: GOSUB look" in captions
+
+
+def _comparable(report: dict) -> dict:
+    """A report less what measures the machine rather than the run (wall times), and the
+    output paths (each run writes its own files)."""
+    report = dict(report)
+    report.pop("wall_time_s")
+    report["spec"] = {k: v for k, v in report["spec"].items() if k not in ("report", "log")}
+    camera = dict(report.get("camera") or {})
+    for key in [k for k in camera if k.startswith("detect_ms")]:
+        camera.pop(key)
+    report["camera"] = camera
+    return report
+
+
+@pytest.mark.slow
+def test_the_same_command_gives_the_same_run(tmp_path):
+    """Two runs of the listing with the same command (no --seed: the default seed) give
+    the same report, wall times aside, and byte for byte the same log."""
+    from matrol.resources import data_dir
+
+    listing = str(data_dir("programs") / "visual_servo.mrl")
+    reports, logs = [], []
+    for i in range(2):
+        spec = RunSpec(program=listing, report=str(tmp_path / f"r{i}.json"),
+                       log=str(tmp_path / f"l{i}.csv"), log_every=10)  # fmt: skip
+        build_run(spec).execute()
+        reports.append(_comparable(json.loads((tmp_path / f"r{i}.json").read_text())))
+        logs.append((tmp_path / f"l{i}.csv").read_bytes())
+    assert reports[0]["status"] == "ok"
+    assert reports[0] == reports[1]
+    assert logs[0] == logs[1]
