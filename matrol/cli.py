@@ -55,8 +55,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--debug", action="store_true", help="show Python tracebacks of internal errors"
     )
 
+    parser.subcommands = {}  # name -> its parser, for errors in the subcommand's usage
+
     def subcommand(name: str, help: str, description: str, epilog: str):
-        return sub.add_parser(
+        parser.subcommands[name] = sub.add_parser(
             name,
             parents=[common],
             help=help,
@@ -64,6 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
             epilog=epilog,
             formatter_class=argparse.RawDescriptionHelpFormatter,
         )
+        return parser.subcommands[name]
 
     run = subcommand(
         "run",
@@ -176,7 +179,10 @@ def _add_world(parser: argparse.ArgumentParser) -> None:
     """The robot's clock, its cell and its camera: options `run` and `repl` share."""
     parser.add_argument("--rate", type=float, default=1000.0, metavar="HZ", help="control rate")
     parser.add_argument(
-        "--seed", type=int, default=None, help="scene seed (recorded in the report)"
+        "--seed",
+        type=int,
+        default=None,
+        help="the run's seed: cube placement, camera noise and drops (default 0)",
     )
     parser.add_argument(
         "--camera-rate", type=float, default=30.0, metavar="HZ",
@@ -235,7 +241,11 @@ def _window(text: str) -> list[float]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:  # said with the subcommand's own usage, not the top level's
+        (parser.subcommands.get(args.command) or parser).error(
+            f"unrecognized arguments: {' '.join(unknown)}"
+        )
     if args.command is None:
         parser.print_help()
         return EXIT_USAGE

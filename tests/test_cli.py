@@ -309,3 +309,16 @@ def test_a_stated_option_that_is_not_a_scene_option_is_a_usage_error(tmp_path, c
     assert (
         f"{path}:1: a program may state --scene, --cubes and --start only, not '--max-force'" in err
     )
+
+
+@pytest.mark.parametrize(
+    ("args", "usage"),
+    [(["run", "p.mrl", "--bogus"], "usage: matrol run"), (["lint", "--bogus", "p.mrl"],
+      "usage: matrol lint"), (["--bogus"], "usage: matrol [-h]")],
+)  # fmt: skip
+def test_an_unknown_option_prints_its_subcommands_usage(capsys, args, usage):
+    with pytest.raises(SystemExit) as info:
+        main(args)
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith(usage) and "error: unrecognized arguments: --bogus" in err
