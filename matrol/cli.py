@@ -499,7 +499,7 @@ def cmd_repl(args) -> int:
     check(spec)  # the options first: a bad one is a usage error even off a terminal
     if not sys.stdin.isatty():
         raise UsageError("the REPL needs a terminal; to run a file use `matrol run FILE`")
-    session = ReplSession(spec, realtime=not args.fast)
+    session = ReplSession(spec, realtime=not args.fast, status=sys.stderr)
     try:
         return run_prompt(session, args.history)
     finally:

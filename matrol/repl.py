@@ -46,6 +46,59 @@ Python block that ends with an empty line. Ctrl-C stops a motion; Ctrl-D quits.
 """
 
 
+VALUE = "__repl_value"
+"""Where an input that is an expression leaves its value to be shown."""
+
+
+def _as_expression(text: str, name: str, parsed: ast.Program | None = None):
+    """An input that is one expression (`x`, `HERE`, `x(2)`, `robot.tcp`) as the program
+    `VALUE = <expression>`, spans as typed; None if it is not one. A call statement
+    (`print(1)`, `x(2)`) counts: its value is shown unless it is None."""
+    if parsed is not None:
+        if len(parsed.body) == 1 and isinstance(parsed.body[0], ast.CallStmt):
+            call = parsed.body[0]
+            return ast.Program(name, parsed.source, [ast.Assign(call.span, VALUE, call.call)])
+        return None
+    if "\n" in text.strip():
+        return None
+    prefix = f"{VALUE} = "
+    try:
+        program = parse(prefix + text + "\n", name)
+    except MatrolError:
+        return None
+    if len(program.body) != 1 or not isinstance(program.body[0], ast.Assign):
+        return None
+    stmt = program.body[0]
+    _shift(stmt.value, -len(prefix))
+    stmt.span = stmt.value.span
+    return ast.Program(name, text + "\n", [stmt])
+
+
+def _shift(expr: ast.Expr, cols: int) -> None:
+    """Move an expression's spans (all on line 1) by `cols` columns, in place."""
+    s = expr.span
+    expr.span = ast.Span(s.path, s.line, s.col + cols, s.end_line, s.end_col + cols)
+    for child in ast.child_expressions(expr):
+        _shift(child, cols)
+
+
+def show_value(value: object) -> str:
+    """A value as the REPL shows it: numbers and vectors as MatRoL writes them."""
+    import numpy as np
+
+    if isinstance(value, (bool, np.bool_)):
+        return "1" if value else "0"
+    def number(v: float) -> str:
+        return f"{float(v) + 0.0:.6g}"  # + 0.0: no "-0"
+
+    if isinstance(value, (int, float, np.number)):
+        return number(value)
+    if isinstance(value, np.ndarray) and value.dtype.kind in "biuf" and value.ndim <= 2:
+        rows = np.atleast_2d(value).tolist()
+        return "[" + "; ".join(" ".join(number(v) for v in row) for row in rows) + "]"
+    return repr(value)
+
+
 class _Pace:
     """A tick hook that holds simulated time back to the wall clock (from `restart`)."""
 
@@ -62,6 +115,41 @@ class _Pace:
             time.sleep(ahead)
 
 
+class _StatusLine:
+    """A tick hook keeping one line on the terminal up to date while a motion runs:
+    time, statement, TCP and the servo's error, about ten times a second of wall time;
+    `clear()` when the input is done."""
+
+    def __init__(self, stream) -> None:
+        self._stream = stream
+        self._next = 0.0
+        self.shown = False
+
+    def __call__(self, state) -> None:
+        now = time.perf_counter()
+        if now < self._next:
+            return
+        self._next = now + 0.1
+        from matrol.live import servo_errors
+
+        tcp = " ".join(f"{v:+.3f}" for v in state.tcp[:3])
+        text = (f"t {state.t:7.3f} s  {state.span.path}:{state.span.line}  tcp [{tcp}]  "
+                f"servo {servo_errors(state)}")  # fmt: skip
+        self._stream.write("\r" + text + "\x1b[K")
+        self._stream.flush()
+        self.shown = True
+
+    def restart(self) -> None:
+        """A new input: the line appears only if it runs longer than 0.3 s."""
+        self._next = time.perf_counter() + 0.3
+
+    def clear(self) -> None:
+        if self.shown:
+            self._stream.write("\r\x1b[K")
+            self._stream.flush()
+            self.shown = False
+
+
 class ReplSession:
     """A live robot and a namespace that every input runs against."""
 
@@ -70,6 +158,7 @@ class ReplSession:
         spec: RunSpec | None = None,
         realtime: bool = True,
         out: Callable[[str], None] = print,
+        status=None,
     ) -> None:
         """`spec` names the robot and its cell (its program and outputs are ignored); a
         UsageError for a bad one comes from here, before the prompt."""
@@ -80,6 +169,8 @@ class ReplSession:
                             log=None, plot=None, record=None, max_time=None)  # fmt: skip
         self.realtime = realtime
         self.out = out
+        self._status_stream = status
+        """Where the one-line status goes while a motion runs (a terminal), or None."""
         self.session = None
         self._start()
 
@@ -91,6 +182,9 @@ class ReplSession:
         self._pace = _Pace() if self.realtime else None
         if self._pace is not None:
             self.run.scheduler.add_hook(self._pace)
+        self._status = None if self._status_stream is None else _StatusLine(self._status_stream)
+        if self._status is not None:
+            self.run.scheduler.add_hook(self._status)
         self.library: list[ast.Stmt] = []  # procedures from :load
         self._library_sources: dict[str, str] = {}
         self.count = 0
@@ -147,11 +241,19 @@ class ReplSession:
         program_name = f"<repl {self.count}>"
         try:
             program = parse(text + "\n", program_name)
-            program.sources[program_name] = program.source
         except MatrolError as exc:
-            self._print_diags(exc.diagnostics, {program_name: exc.source})
-            return True
-        self.run_program(program)
+            program = _as_expression(text, program_name)
+            if program is None:
+                self._print_diags(exc.diagnostics, {program_name: exc.source})
+                return True
+        else:
+            program = _as_expression(text, program_name, program) or program
+        program.sources[program_name] = text + "\n"
+        status = self.run_program(program)
+        if VALUE in self.namespace:
+            value = self.namespace.pop(VALUE)
+            if status == "ok" and value is not None:
+                self.out(show_value(value))
         return True
 
     # --- running ----------------------------------------------------------------------
@@ -172,7 +274,13 @@ class ReplSession:
         self.run.load(interp)
         if self._pace is not None:
             self._pace.restart(self.backend.time)
-        status = self.run.execute()
+        if self._status is not None:
+            self._status.restart()
+        try:
+            status = self.run.execute()
+        finally:
+            if self._status is not None:
+                self._status.clear()
         self._print_diags(self.run.warnings, program.sources)
         if self.run.error is not None:
             self._print_diags([self.run.error], program.sources)
@@ -288,7 +396,7 @@ def run_prompt(session: ReplSession, history: Path | None = None) -> int:
         completer=_Words(),
         key_bindings=keys,
         multiline=True,
-        prompt_continuation=lambda width, line_number, is_soft_wrap: "." * (width - 1) + " ",
+        prompt_continuation=lambda width, line_number, is_soft_wrap: "...".rjust(width - 1) + " ",
     )
     session.out(f"matrol repl on the {session.backend.name} backend; :help for help")
     while True:

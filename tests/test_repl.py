@@ -225,3 +225,76 @@ def test_an_escape_that_does_not_return_is_stopped_and_the_repl_goes_on(tmp_path
         child.expect(PROMPT)
     finally:
         child.close(force=True)
+
+
+@pytest.mark.parametrize(
+    ("typed", "shown"),
+    [
+        ("x", "[1 2 3]"),
+        ("x(2)", "2"),
+        ("x + 1", "[2 3 4]"),
+        ("M", "[1 2; 3 4]"),
+        ("M(2, 1)", "3"),
+        ("s", "'abc'"),
+        ("b", "1"),
+    ],
+)
+def test_a_bare_expression_shows_its_value(typed: str, shown: str) -> None:
+    out: list[str] = []
+    repl = ReplSession(RunSpec(backend="kinematic"), realtime=False, out=out.append)
+    for line in ("x = [1 2 3]", "M = [1 2; 3 4]", "s = 'abc'", "b = 3 > 2"):
+        repl.handle(line)
+    assert out == []  # statements show nothing
+    repl.handle(typed)
+    assert out == [shown]
+
+
+def test_here_and_the_robot_view_show_the_tcp_frame() -> None:
+    out: list[str] = []
+    repl = ReplSession(RunSpec(backend="kinematic"), realtime=False, out=out.append)
+    repl.handle("HERE")
+    repl.handle("robot.tcp")
+    assert out[0] == out[1] and out[0].startswith("[") and len(out[0][1:-1].split()) == 7
+    repl.handle("print(1)")  # a call that returns None shows only what it prints
+    assert len(out) == 2
+
+
+@pytest.mark.parametrize(
+    ("typed", "message"),
+    [
+        ("robot(1)", "1:1: error[R001]: a RobotView can be neither called nor indexed"),
+        ("y(2)", "1:1: error[R001]: index 2 out of range 1..1"),
+        ("nothere", "1:1: error[R001]: undefined variable 'nothere'"),
+    ],
+)
+def test_calling_or_indexing_what_cannot_be_says_so(typed: str, message: str) -> None:
+    out: list[str] = []
+    repl = ReplSession(RunSpec(backend="kinematic"), realtime=False, out=out.append)
+    repl.handle("y = 5")
+    repl.handle(typed)
+    assert len(out) == 1 and message in out[0]
+    assert f"1 | {typed}" in out[0]  # the caret under the input as typed
+
+
+def test_the_continuation_prompt_and_the_status_line(tmp_path) -> None:
+    child = pexpect.spawn(
+        sys.executable,
+        ["-m", "matrol", "repl", "--backend", "kinematic", "--history", str(tmp_path / "h")],
+        encoding="utf-8", timeout=30, dimensions=(40, 160),
+        env={"TERM": "xterm", "PATH": "/usr/bin:/bin", "HOME": str(tmp_path)},
+    )  # fmt: skip
+    try:
+        child.expect(PROMPT)
+        child.send("REPEAT\r")
+        child.expect(r"\n\x1b\[0m {4}\.\.\.")  # the documented `...` prompt, right-aligned
+        child.send("UNTIL 1\r")
+        child.expect(PROMPT)
+        child.sendline("FRAME 1 = HERE + [0 0 -0.1]")
+        child.expect(PROMPT)
+        child.sendline("SPEED 0.05")
+        child.expect(PROMPT)
+        child.sendline("MOVE 1")  # 2 s at 5 cm/s: the status line shows meanwhile
+        child.expect(r"t +\d+\.\d+ s  <repl \d+>:1  tcp \[")
+        child.expect(PROMPT)
+    finally:
+        child.close(force=True)

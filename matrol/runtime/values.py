@@ -233,9 +233,12 @@ def index(value: object, args: tuple) -> object:
     if was_string:
         value = np.array(list(value))
     if not isinstance(value, (np.ndarray, list, tuple)):
-        if len(args) == 1 and _index(args[0], 1) == 0:
+        if isinstance(value, numbers.Number) and len(args) == 1 and _index(args[0], 1) == 0:
             return value  # a scalar is a 1x1 matrix
-        raise MatrolTypeError(f"cannot index a {type(value).__name__}")
+        raise MatrolTypeError(
+            f"a {type(value).__name__} can be neither called nor indexed: it is not a "
+            "function, a vector or a matrix"
+        )
     arr = np.asarray(value)
     if len(args) == 1:
         flat = arr.ravel(order="F")
