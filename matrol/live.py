@@ -96,7 +96,7 @@ class ProgressLines:
         self._next += PROGRESS_EVERY_S
         span = state.span
         print(
-            f"t={t:7.3f}s {span.path}:{span.line} tcp {_pose(state.tcp[:3])} "
+            f"t={t:7.3f}s {span.path}:{span.line} {state.text}  tcp {_pose(state.tcp[:3])} "
             f"gripper {state.gripper:g}",
             file=self.stream,
             flush=True,

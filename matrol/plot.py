@@ -1,9 +1,10 @@
 """`matrol plot RUN.csv` and `matrol run --plot`: a run's log as figures (matplotlib).
 
-One figure, four panels: joint positions against their limits, joint speeds against
+One figure, five panels: joint positions against their limits, joint speeds against
 theirs (as fractions, so the seven joints share one axis), the TCP path seen from
-above and from the side (actual and desired), and the TCP tracking error against
-time; `run --plot` adds the servo errors (the paper's Fig. 7) when the run servoed.
+above (x, y) and, in a panel of its own, from the side (x, z), actual and desired, and
+the TCP tracking error against time; `run --plot` adds the servo errors (the paper's
+Fig. 7) when the run servoed.
 The log is the CSV `matrol run --log` writes (matrol.runtime.runner._CsvLog).
 PNG or SVG, from the output file's suffix. matplotlib is imported only here.
 """
@@ -73,16 +74,20 @@ def plot_log(log: dict, out: Path, servo_episodes=None) -> Path:
     model = RobotModel.load(robot)
     t = log["t"]
     n = model.nq
-    rows = 3 if servo_episodes else 2
+    rows = 4 if servo_episodes else 3
     fig, axes = plt.subplots(rows, 2, figsize=(12, 4 * rows), constrained_layout=True)
-    ax_q, ax_qd, ax_path, ax_err = axes.ravel()[:4]
+    ax_q, ax_qd, ax_top, ax_side, ax_err, ax_free = axes.ravel()[:6]
+    ax_free.set_axis_off()
     if servo_episodes:
         from matrol.vision.plot import draw_episodes
 
-        draw_episodes(axes[2, 0], axes[2, 1], servo_episodes)
-        axes[2, 0].set_title("visual servoing: position error (cf. Nemec 2010, Fig. 7)")
-        axes[2, 1].set_title("visual servoing: orientation error")
-        axes[2, 0].set_xlabel("time since the servo started [s]")
+        draw_episodes(axes[3, 0], axes[3, 1], servo_episodes)
+        axes[3, 0].set_title(
+            "visual servoing: TCP position error to the grasp pose on the cube\n"
+            "lines: true (simulator), dots: as the camera saw it (cf. Nemec 2010, Fig. 7)",
+            fontsize=9,
+        )
+        axes[3, 1].set_title("visual servoing: TCP orientation error, true and seen", fontsize=9)
 
     for i in range(n):
         span = model.q_max[i] - model.q_min[i]
@@ -96,15 +101,17 @@ def plot_log(log: dict, out: Path, servo_episodes=None) -> Path:
         ax.set_ylim(-0.05, 1.1)
         ax.legend(fontsize=7, ncol=4, loc="upper right")
 
-    ax_path.plot(log["tcp_x"], log["tcp_y"], label="TCP (x, y)")
-    ax_path.plot(log["des_x"], log["des_y"], ls="--", label="desired (x, y)")
-    ax_path.plot(log["tcp_x"], log["tcp_z"], label="TCP (x, z)")
-    ax_path.plot(log["des_x"], log["des_z"], ls="--", label="desired (x, z)")
-    ax_path.set_title("TCP path, from above (x, y) and from the side (x, z)")
-    ax_path.set_xlabel("x [m]")
-    ax_path.set_ylabel("y or z [m]")
-    ax_path.set_aspect("equal", adjustable="datalim")
-    ax_path.legend(fontsize=8)
+    for ax, (a, b), title in (
+        (ax_top, ("x", "y"), "TCP path from above"),
+        (ax_side, ("x", "z"), "TCP path from the side"),
+    ):
+        ax.plot(log[f"tcp_{a}"], log[f"tcp_{b}"], label="TCP")
+        ax.plot(log[f"des_{a}"], log[f"des_{b}"], ls="--", label="desired")
+        ax.set_title(title)
+        ax.set_xlabel(f"{a} [m]")
+        ax.set_ylabel(f"{b} [m]")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.legend(fontsize=8)
 
     err = np.sqrt(sum((log[f"tcp_{c}"] - log[f"des_{c}"]) ** 2 for c in "xyz"))
     ax_err.plot(t, err * 1000.0)

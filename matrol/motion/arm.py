@@ -384,11 +384,13 @@ class Arm:
             t = now - self._t0
             self._joint.sample_joint(t, self.q_d, self.qd_d)
             qd = self.controller.compute_joint(q, self.q_d, self.qd_d)
+            # x_d is the joint trajectory's pose tick by tick, not its goal (the log's and
+            # the live view's desired pose; the settle after the move holds the last one).
+            self.model.update(self.q_d)
+            self.x_d[:3] = self.model.tcp_pos
+            self.x_d[3:] = matrix_to_quat(self.model.tcp_rot)
             if t >= self._joint.duration:
                 self._joint = None
-                self.model.update(self.q_d)
-                self.x_d[:3] = self.model.tcp_pos
-                self.x_d[3:] = matrix_to_quat(self.model.tcp_rot)
                 self._settle_until = now + SETTLE_TIMEOUT_S
         else:
             if self._cart is not None:
