@@ -48,6 +48,7 @@ CODES: dict[str, str] = {
     "W203": "quaternion is not unit length",
     "W204": "GLOBAL never used",
     "W301": "GRIP 0 closed on nothing",
+    "W302": "a motion under FORCE ended without contact",
     "R001": "runtime error",
     "R002": "safety stop",
     "R003": "time limit reached",

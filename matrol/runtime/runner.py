@@ -50,6 +50,7 @@ class Run:
         self.arm = Arm(backend)
         self.namespace = make_namespace(self.arm)
         self.interpreter = Interpreter(program, self.arm, self.namespace)
+        self.interpreter.warn = self.warn
         for name, value in self.options.globals.items():
             self.namespace[name] = value
             self.interpreter.global_names.append(name)
@@ -74,6 +75,7 @@ class Run:
         """Make `interpreter` the program this run executes next, on the same arm, clock
         and hooks (the REPL runs each input so, sharing its namespace and frames)."""
         self.interpreter = interpreter
+        interpreter.warn = self.warn
         self.program = interpreter.program
         self.scheduler.set_tasks([Task(interpreter, self.arm)])
 
