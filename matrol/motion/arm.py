@@ -110,6 +110,8 @@ class Arm:
         self._null_law: TimingLaw | None = None  # a single joint's ramp to its target
         self._null_from = 0.0
         self._null_delta = 0.0
+        self.last_grip: tuple | None = None
+        """The last GRIP command: (time, span of its statement or None, opening)."""
         self.failure: str | None = None
         """Why the last motion ended without doing what it was asked (read by the
         interpreter once the motion is over, which reports it at the statement)."""

@@ -135,7 +135,7 @@ class Session:
         self.run = run = Run(self.program, backend, options)
         run.vision = attach(run, spec.camera_rate, spec.camera_noise, seed,
                             drop=spec.camera_drop, occlude=spec.camera_occlude)  # fmt: skip
-        grasps.install(run)  # the report's "grasps", W301 (where the gripper is sensed)
+        self._grasps = grasps.install(run)  # "grasps", W301 (where the gripper is sensed)
         self._log = None
         self._log_path = None if spec.log is None else Path(spec.log)
         self._temporary_log = False
@@ -220,7 +220,7 @@ class Session:
         finally:
             self._close_outputs()
             try:
-                self.report = of_run(self.run, self.diagnostics, self.spec.to_json())
+                self.report = of_run(self.run, self.diagnostics, self.spec.to_json(), self._grasps)
             finally:
                 self.close()
         if self.spec.report:

@@ -57,7 +57,7 @@ class GraspWatch:
         self.grasps: list[dict] = []
 
     def __call__(self, state) -> None:
-        command = getattr(self.arm, "last_grip", None)  # set by the first GRIP
+        command = self.arm.last_grip
         if command is not self._seen:
             self._seen = command
             if self._pending is not None:  # a new command before the fingers settled
@@ -123,11 +123,3 @@ def install(run) -> GraspWatch | None:
     watch = GraspWatch(run.arm, backend, run.warn)
     run.scheduler.add_hook(watch)
     return watch
-
-
-def entries(run) -> list[dict]:
-    """The report's "grasps" of `run`: its GraspWatch's entries, [] where it has none."""
-    for hook in run.scheduler.hooks:
-        if isinstance(hook, GraspWatch):
-            return hook.entries()
-    return []

@@ -110,15 +110,18 @@ def refused(program: str, diagnostics: list[Diagnostic], spec: dict | None) -> R
     )
 
 
-def of_run(run, diagnostics: list[Diagnostic] = (), spec: dict | None = None) -> RunReport:
-    """The report of a run (matrol.runtime.runner.Run) that has executed."""
+def of_run(
+    run, diagnostics: list[Diagnostic] = (), spec: dict | None = None, grasps=None
+) -> RunReport:
+    """The report of a run (matrol.runtime.runner.Run) that has executed; `grasps` is its
+    GraspWatch (matrol.session.grasps) where the backend senses its gripper."""
     from matrol.motion.pose import pose_to_frame
     from matrol.robots.backend import ObjectPoses
     from matrol.runtime.values import to_json
-    from matrol.session.grasps import entries as grasp_entries
 
     backend, arm, interp = run.backend, run.arm, run.interpreter
-    grasps = grasp_entries(run)  # first: deciding a last GRIP 0 may add its warning
+    # First: deciding a GRIP 0 still settling at the end may add its warning.
+    grasps = [] if grasps is None else grasps.entries()
     ns = run.namespace
     report = RunReport(
         program=run.program.path,
