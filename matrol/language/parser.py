@@ -16,6 +16,7 @@ MAX_NESTING is a syntax error, which keeps every later tree walk safe.
 
 from __future__ import annotations
 
+import difflib
 import re
 import threading
 import unicodedata
@@ -247,6 +248,9 @@ def _syntax_diagnostic(exc: UnexpectedInput, text: str, path: str) -> Diagnostic
             f"no open {opener} block here",
             f"remove it, or open the block with {opener}",
         )
+    named = expected and expected <= {"EQUAL", "LPAR"}  # a name began the statement
+    if named and (diag := _after_statement_name(token, text.split("\n")[line - 1], col, path)):
+        return diag
     if token.type == "EQUAL" and not at_statement:
         before = text.split("\n")[line - 1][: col - 1].strip()
         if before.upper() in KEYWORDS:
@@ -279,6 +283,154 @@ def _syntax_diagnostic(exc: UnexpectedInput, text: str, path: str) -> Diagnostic
         f"expected {expected_in_words(expected)}",
         hint,
     )
+
+
+# What a statement keyword takes, for the hint of a misspelt one (docs/language.md).
+_STATEMENT_FORMS = {
+    "GLOBAL": "GLOBAL name [, name ...]",
+    "FRAME": "FRAME n = pose",
+    "MOVE": "MOVE pose",
+    "APPRO": "APPRO pose [, d]",
+    "APPROACH": "APPROACH pose [, d]",
+    "DEPART": "DEPART d, or DEPART [dx dy dz]",
+    "TDEPART": "TDEPART [dx dy dz]",
+    "SPEED": "SPEED f, a fraction in (0, 1]",
+    "ACC": "ACC f, a fraction in (0, 1]",
+    "ACCELERATION": "ACCELERATION f, a fraction in (0, 1]",
+    "FORCE": "FORCE on [, wrench]",
+    "NULLMOVE": "NULLMOVE [joint, angle]",
+    "TRAJECTORY": "TRAJECTORY mode [, mode]",
+    "GRIP": "GRIP x (1 opens, 0 closes)",
+    "DELAY": "DELAY s",
+    "STOP": "STOP",
+    "END": "END",
+    "LABEL": "LABEL name",
+    "GOSUB": "GOSUB name",
+    "RETURN": "RETURN",
+    "GOTO": "GOTO name",
+    "INCLUDE": 'INCLUDE "file.mrl"',
+    "IF": "IF condition THEN statement, or the block IF ... ENDIF",
+    "ELSEIF": "ELSEIF condition THEN, inside a block IF",
+    "ELSE": "ELSE, inside an IF",
+    "ENDIF": "ENDIF, closing a block IF",
+    "FOR": "FOR i = a TO b [STEP s] ... NEXT i",
+    "NEXT": "NEXT i, closing a FOR",
+    "REPEAT": "REPEAT ... UNTIL condition",
+    "UNTIL": "UNTIL condition, closing a REPEAT",
+}
+_LAST_NAME = re.compile(r"([A-Za-z_][A-Za-z_0-9]*)[ \t]*$")
+_ONE_LINE_IF = re.compile(r"(?:^|[^A-Za-z_0-9])(THEN|ELSE)[ \t]+$", re.IGNORECASE)
+_STATEMENT_ERROR_HINT = (
+    "a statement starts with a keyword (MOVE 1), or is an assignment (x = 1) or a call (f(1))"
+)
+
+
+def _after_statement_name(token: Token, text: str, col: int, path: str) -> Diagnostic | None:
+    """A name began a statement and what follows can continue neither an assignment nor
+    a call: a misspelt keyword (`MOVEE 1`), a block statement inside a one-line IF
+    (`IF a THEN IF b ...`: there the contextual lexer reads IF as a name), or a bare name."""
+    before = text[: col - 1]
+    m = _LAST_NAME.search(before)
+    if m is None:  # the name is on an earlier line (`...` continuation)
+        return None
+    name, start = m.group(1), m.start(1) + 1
+    span = ast.Span(path, token.line, start, token.line, start + len(name))
+    word = name.upper()
+    if word in ("IF", "FOR", "REPEAT") and (outer := _ONE_LINE_IF.search(before[: start - 1])):
+        return _nested_in_one_line_if(word, outer.group(1).upper(), text, span)
+    if word in KEYWORDS:
+        return None
+    close = difflib.get_close_matches(word, _STATEMENT_FORMS, n=1, cutoff=0.7)
+    if close:
+        return error(
+            "E001",
+            f"unknown statement '{name}'; did you mean {close[0]}?",
+            span,
+            "not a MatRoL statement",
+            f"{close[0]} is written: {_STATEMENT_FORMS[close[0]]}",
+        )
+    if token.type in ("_NL", "$END", "SEMICOLON"):
+        return error(
+            "E001",
+            f"'{name}' alone is not a statement",
+            span,
+            "a name with nothing after it",
+            f"assign it ({name} = ...), call it ({name}(...)), or print it: ! print({name})",
+        )
+    return error(
+        "E001", f"unknown statement '{name}'", span, "not a MatRoL statement", _STATEMENT_ERROR_HINT
+    )
+
+
+_IF_PARTS = re.compile(r"^([ \t]*)IF[ \t]+(.+?)[ \t]+THEN[ \t]+(.+)$", re.IGNORECASE)
+_ELSE = re.compile(r"[ \t]+ELSE[ \t]+", re.IGNORECASE)
+
+
+def _nested_in_one_line_if(word: str, outer: str, text: str, span: ast.Span) -> Diagnostic:
+    """E001 for IF (or FOR, REPEAT) on the THEN or ELSE side of a one-line IF, with the
+    block form written out from the line's own parts when they can be told apart."""
+    if word == "IF" and outer == "ELSE":
+        message = "ELSE IF in a one-line IF: a one-line IF cannot hold another IF"
+    elif word == "IF":
+        message = "a one-line IF cannot hold another IF"
+    else:
+        message = f"a one-line IF cannot hold a {word} block"
+    label = f"{word} inside a one-line IF"
+    block = _block_form(_strip_line_comment(text), word)
+    if block is None:
+        block = ["IF condition THEN", "    statements", "ELSE", "    statements", "ENDIF"]
+    hint = (
+        "a one-line IF holds one simple statement on each side; "
+        "use the block form:\n" + "\n".join("      " + b for b in block)
+    )
+    return error("E001", message, span, label, hint)
+
+
+def _block_form(code: str, word: str) -> list[str] | None:
+    """`IF a THEN x ELSE IF b THEN y ELSE z` as block lines (ELSEIF chained), or
+    `IF a THEN IF b THEN c` with the inner IF (or FOR, REPEAT) inside; None if the parts
+    are unclear."""
+    m = _IF_PARTS.match(code)
+    if m is None:
+        return None
+    indent, cond, rest = m.group(1), m.group(2), m.group(3).strip()
+    head, inner = f"{indent}IF {cond} THEN", f"{indent}    "
+    if word == "FOR":
+        return [head, inner + rest, inner + "    statements", inner + "NEXT", f"{indent}ENDIF"]
+    if word == "REPEAT":
+        return [head, inner + "REPEAT", inner + "    statements", inner + "UNTIL condition",
+                f"{indent}ENDIF"]  # fmt: skip
+    if re.match(r"IF[ \t]", rest, re.IGNORECASE):  # IF a THEN IF b THEN c [ELSE d]
+        return [head, inner + rest, f"{indent}ENDIF"]
+    lines = [f"{indent}IF {cond} THEN"]
+    while True:  # rest: `x ELSE IF b THEN y ...` or `x ELSE z` or `x`
+        parts = _ELSE.split(rest, maxsplit=1)
+        lines.append(f"{indent}    {parts[0]}")
+        if len(parts) == 1:
+            break
+        inner = _IF_PARTS.match(parts[1])
+        if inner is None:
+            lines += [f"{indent}ELSE", f"{indent}    {parts[1]}"]
+            break
+        lines.append(f"{indent}ELSEIF {inner.group(2)} THEN")
+        rest = inner.group(3).strip()
+    return lines + [f"{indent}ENDIF"]
+
+
+def _strip_line_comment(line: str) -> str:
+    """The line without its `%` comment or `...` continuation (quotes respected roughly)."""
+    out, quote = [], ""
+    for i, ch in enumerate(line):
+        if quote:
+            quote = "" if ch == quote else quote
+        elif ch in "\"'" and not (
+            ch == "'" and i and (line[i - 1].isalnum() or line[i - 1] in "_)]'.")
+        ):
+            quote = ch
+        elif ch == "%" or line.startswith("...", i):
+            break
+        out.append(ch)
+    return "".join(out).rstrip()
 
 
 _BLOCK_CLOSERS = {
