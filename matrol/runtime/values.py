@@ -121,7 +121,14 @@ def _arith(a: object, b: object, ufunc) -> object:
         with np.errstate(all="ignore"):
             return ufunc(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
     except (ValueError, TypeError) as exc:
+        if ufunc in (np.add, np.subtract) and _is_frame(a) and np.ndim(b) == 1:
+            # `F + d` with d neither 3 (dx dy dz) nor 6 (and roll pitch yaw) values
+            raise MatrolTypeError(f"a frame offset takes 3 or 6 values, got {np.size(b)}") from exc
         raise MatrolTypeError(f"sizes do not match: {_shape(a)} and {_shape(b)}") from exc
+
+
+def _is_frame(a: object) -> bool:
+    return isinstance(a, np.ndarray) and a.shape == (7,)
 
 
 _EXACT_INT = 2**53
