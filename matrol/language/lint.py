@@ -51,7 +51,14 @@ import numpy as np
 from matrol.language import ast
 from matrol.language.diagnostics import Diagnostic, MatrolError, error, warning
 from matrol.language.loader import load_program
-from matrol.motion.pose import as_frame, frame_to_pose, offset_frame, offset_tool, quat_norm_error
+from matrol.motion.pose import (
+    as_frame,
+    frame_to_pose,
+    offset_frame,
+    offset_tool,
+    pose_to_frame,
+    quat_norm_error,
+)
 
 TRAJECTORY_MODES = ("cartesian", "joint", "trapezoid", "quintic", "minjerk")
 QUAT_TOLERANCE = 0.01
@@ -104,7 +111,7 @@ def lint(program: ast.Program, *, check_reach: bool = True) -> list[Diagnostic]:
     _check_flow(flow, diags)
     _check_frames(flow, facts, diags)
     _check_constants(flow, diags, check_reach)
-    _check_statements(flow, facts, (program.path, lines), diags)
+    _check_statements(flow, facts, (program.path, lines), program.sources, diags)
     return _sorted(diags)
 
 
@@ -479,6 +486,8 @@ class _Folder:
 
     def __init__(self, frames: dict[int, np.ndarray]) -> None:
         self.frames = frames
+        self.bad_offsets: dict[int, tuple[ast.Expr, int]] = {}
+        """`F + d` with a frame F and a vector d of neither 3 nor 6 values (E112), by id(d)."""
 
     def fold(self, expr: ast.Expr, depth: int = 0) -> Value | None:
         if depth > _MAX_FOLD_DEPTH:
@@ -525,7 +534,13 @@ class _Folder:
 
     def _binary(self, expr: ast.Binary, depth: int) -> Value | None:
         left = self.fold(expr.left, depth)
-        right = self.fold(expr.right, depth) if left is not None else None
+        # HERE and a numbered frame are frames even when their value is not known here.
+        framed = expr.op in "+-" and isinstance(expr.left, (ast.FrameRef, ast.Here))
+        right = self.fold(expr.right, depth) if left is not None or framed else None
+        if right is not None and (framed or (expr.op in "+-" and _vector(left, 7) is not None)):
+            size = _offset_size(right)
+            if size is not None and size not in (1, 3, 6, 7):  # 1 and 7: elementwise
+                self.bad_offsets[id(expr.right)] = (expr.right, size)
         if left is None or right is None:
             return None
         if expr.op in "+-" and _vector(left, 7) is not None:
@@ -551,6 +566,13 @@ def _vector(value: Value, n: int) -> np.ndarray | None:
     """`value` as a flat n-vector if it is a row or column of n numbers."""
     if isinstance(value, np.ndarray) and value.size == n and max(value.shape) == n:
         return value.ravel()
+    return None
+
+
+def _offset_size(value: Value) -> int | None:
+    """How many values a row or column vector holds (None for a scalar or a matrix)."""
+    if isinstance(value, np.ndarray) and (value.ndim == 1 or min(value.shape, default=0) <= 1):
+        return int(value.size)
     return None
 
 
@@ -607,22 +629,40 @@ def _check_constants(flow: _Flow, diags: list[Diagnostic], check_reach: bool) ->
         for stmt in flow.stmts[: flow.n_stmts]:
             if isinstance(stmt, (ast.Speed, ast.Acc)):
                 _check_fraction(stmt, folder, diags)
-        reach: list[tuple[ast.Expr, np.ndarray]] = []
+            elif isinstance(stmt, ast.Grip):
+                _check_grip(stmt, folder, diags)
+        reach: list[tuple[ast.Expr, np.ndarray, tuple[np.ndarray, np.ndarray] | None]] = []
         for target, distance in _pose_targets(flow):
             pose = _check_pose(target, folder, diags)
             if pose is None:
                 continue
+            mirror = _mirrored(pose)
+            shown = None if mirror is None else _mirrored_frame(target, folder, mirror)
             if distance is not None:  # APPRO F, d goes to F moved back d along tool z
                 d = _scalar(folder.fold(distance))
                 if d is None:
                     continue
+                if d < 0:
+                    diags.append(_negative_appro(distance, d))
                 pose = offset_tool(pose, [0.0, 0.0, -d])
+                mirror = None if mirror is None else offset_tool(mirror, [0.0, 0.0, -d])
             elif isinstance(target, ast.FrameRef):
                 continue  # a bare frame is checked where it is set
-            reach.append((target, pose))
+            reach.append((target, pose, None if mirror is None else (mirror, shown)))
+        for offset, size in folder.bad_offsets.values():
+            diags.append(
+                error(
+                    "E112",
+                    f"a frame offset takes 3 or 6 values, got {size}",
+                    offset.span,
+                    "F + [dx dy dz] or F + [dx dy dz roll pitch yaw]",
+                    "3 values move the frame in base coordinates (m); 6 also turn it by "
+                    "roll-pitch-yaw (rad) about axes parallel to the base",
+                )
+            )
     if check_reach:
-        for target, pose in reach:
-            _check_reach(target, pose, diags)
+        for target, pose, mirror in reach:
+            _check_reach(target, pose, mirror, diags)
 
 
 def _check_fraction(stmt: ast.Speed | ast.Acc, folder: _Folder, diags: list[Diagnostic]) -> None:
@@ -640,6 +680,98 @@ def _check_fraction(stmt: ast.Speed | ast.Acc, folder: _Folder, diags: list[Diag
             f"{word} 1 is the robot's full {what}; use a value in (0, 1]",
         )
     )
+
+
+def _check_grip(stmt: ast.Grip, folder: _Folder, diags: list[Diagnostic]) -> None:
+    value = _scalar(folder.fold(stmt.value))
+    if value is None or 0.0 <= value <= 1.0:
+        return
+    diags.append(
+        error(
+            "E113",
+            f"GRIP {value:g} is outside [0, 1]",
+            stmt.value.span,
+            "the gripper's opening: 1 open, 0 closed",
+            "GRIP 1 opens the gripper, GRIP 0 closes it; values in between open it partly",
+        )
+    )
+
+
+def _negative_appro(distance: ast.Expr, d: float) -> Diagnostic:
+    return warning(
+        "W207",
+        f"APPRO distance {d:g} is negative: the TCP stops {-d:g} m past the frame",
+        distance.span,
+        "APPRO F, d stops d short of F, back along F's tool z",
+        f"write {-d:g} to stop short of the frame (above it, for a tool pointing down); "
+        f"to back away from where the TCP is, use DEPART {-d:g}",
+    )
+
+
+SCALAR_LAST_QW = 0.9
+SCALAR_LAST_QX = 0.1
+"""W208 when the normalised quaternion of a literal frame has qz > SCALAR_LAST_QW and
+|qw| < SCALAR_LAST_QX: [x y z qx qy qz qw] of a rotation under 52 deg whose qx is small,
+read scalar first, is a half turn (qw ~ 0) about an axis near base z. The identity
+[0 0 0 1] of ROS or scipy is the typical case; a half turn about z written on purpose
+is rare (and can be written with qz = -1)."""
+
+
+def _check_scalar_last(v: np.ndarray, span: ast.Span, diags: list[Diagnostic]) -> None:
+    norm = float(np.linalg.norm(v[3:]))
+    if not norm > 0:
+        return
+    q = v[3:] / norm
+    if not (q[3] > SCALAR_LAST_QW and abs(q[0]) < SCALAR_LAST_QX):
+        return
+    reordered = np.concatenate([v[:3], v[6:], v[3:6]])
+    conjugate = reordered.copy()
+    conjugate[4:] = -conjugate[4:]
+    angle = math.degrees(2 * math.acos(min(1.0, abs(q[0]))))
+    hint = f"if it is [x y z qx qy qz qw], write it scalar first: {_fmt_frame(reordered)}"
+    if np.any(reordered[4:]):
+        hint += (
+            f"; from ROS, Eigen or scipy (Hamilton), the rotation they mean is its conjugate, "
+            f"{_fmt_frame(conjugate)}, since MatRoL reads a quaternion as quat2dcm does"
+        )
+    diags.append(
+        warning(
+            "W208",
+            "quaternion looks scalar-last",
+            span,
+            f"read scalar first (qw = {v[3]:g}), a {angle:.0f} deg turn about (nearly) base z",
+            hint,
+        )
+    )
+
+
+def _fmt_frame(v: np.ndarray) -> str:
+    """A frame as a program writes it, 4 significant digits (no -0)."""
+    return "[" + " ".join(f"{x + 0.0:.4g}" if abs(x) >= 5e-5 else "0" for x in v) + "]"
+
+
+def _mirrored(pose: np.ndarray) -> np.ndarray | None:
+    """The pose of the frame written with the conjugate quaternion (the rotation a Hamilton
+    reader of [qw qx qy qz] means); None where that is the same rotation (no turn, or a
+    half turn)."""
+    w = abs(float(pose[3]))
+    if w > 1.0 - 1e-9 or w < 1e-9:
+        return None
+    mirror = np.array(pose, dtype=float)
+    mirror[4:] = -mirror[4:]
+    return mirror
+
+
+def _mirrored_frame(target: ast.Expr, folder: _Folder, mirror: np.ndarray) -> np.ndarray:
+    """The mirrored frame as the program would write it: a literal 7-vector with its own
+    numbers and qx, qy, qz negated; anything else as the frame of the mirrored pose."""
+    raw = folder.fold(target) if isinstance(target, ast.Matrix) else None
+    v = None if raw is None else _vector(raw, 7)
+    if v is None:
+        return pose_to_frame(mirror)
+    v = v.astype(float)
+    v[4:] = -v[4:]
+    return v
 
 
 def _check_pose(target: ast.Expr, folder: _Folder, diags: list[Diagnostic]) -> np.ndarray | None:
@@ -662,6 +794,7 @@ def _check_pose(target: ast.Expr, folder: _Folder, diags: list[Diagnostic]) -> n
                         "matrol normalises it; check the numbers (or the order, scalar first)",
                     )
                 )
+            _check_scalar_last(v, base.span, diags)
     value = folder.fold(target)
     if value is None:
         return None
@@ -688,18 +821,32 @@ def _ik_miss(pose: tuple[float, ...]) -> tuple[float, float] | None:
     return result.pos_err, result.ori_err
 
 
-def _check_reach(target: ast.Expr, pose: np.ndarray, diags: list[Diagnostic]) -> None:
+def _check_reach(
+    target: ast.Expr,
+    pose: np.ndarray,
+    mirror: tuple[np.ndarray, np.ndarray] | None,
+    diags: list[Diagnostic],
+) -> None:
+    """E108; the hint shows the mirrored frame (the conjugate quaternion) when the robot
+    reaches that one: the rotation a reader of Hamilton quaternions (ROS, Eigen) meant."""
     miss = _ik_miss(tuple(np.round(pose, 9).tolist()))
     if miss is None:
         return
     pos_err, ori_err = miss
+    hint = "frames are in metres in the robot base frame; check the numbers"
+    if mirror is not None and _ik_miss(tuple(np.round(mirror[0], 9).tolist())) is None:
+        hint = (
+            f"the mirrored frame {_fmt_frame(mirror[1])} is reachable: MatRoL reads "
+            "[qw qx qy qz] as Matlab's quat2dcm does, the mirror image of ROS and Eigen; "
+            "the rotation they mean is the conjugate [qw -qx -qy -qz]"
+        )
     diags.append(
         error(
             "E108",
             f"the {ROBOT.upper()} cannot reach this frame",
             target.span,
             f"best reach misses it by {pos_err * 1000:.0f} mm and {math.degrees(ori_err):.1f} deg",
-            "frames are in metres in the robot base frame; check the numbers",
+            hint,
         )
     )
 
@@ -708,7 +855,11 @@ def _check_reach(target: ast.Expr, pose: np.ndarray, diags: list[Diagnostic]) ->
 
 
 def _check_statements(
-    flow: _Flow, facts: _Facts, source: tuple[str, list[str]], diags: list[Diagnostic]
+    flow: _Flow,
+    facts: _Facts,
+    source: tuple[str, list[str]],
+    sources: dict[str, str],
+    diags: list[Diagnostic],
 ) -> None:
     path, lines = source
     for expr in facts.reserved:
@@ -722,13 +873,22 @@ def _check_statements(
                 "expressions and `!` escapes share names with Python; choose another name",
             )
         )
+    texts = {path: lines, **{p: t.split("\n") for p, t in sources.items() if p != path}}
+    in_one_line_if: set[int] = set()
+    for stmt in flow.stmts[: flow.n_stmts]:
+        if isinstance(stmt, ast.If) and stmt.one_line:
+            then = stmt.branches[0][1][0]
+            if isinstance(then, ast.Escape) and _check_one_line_if_escape(stmt, then, texts, diags):
+                in_one_line_if.add(id(then))
     for stmt in flow.stmts[: flow.n_stmts]:
         if isinstance(stmt, ast.For):
             _check_for(stmt, diags)
         elif isinstance(stmt, ast.Trajectory):
             _check_trajectory(stmt, diags)
         elif isinstance(stmt, ast.Escape):
-            _check_escape(stmt, diags)
+            if id(stmt) not in in_one_line_if:
+                _check_escape(stmt, diags)
+            _check_escape_percent(stmt, texts.get(stmt.span.path), diags)
         elif isinstance(stmt, ast.Global):
             for name in stmt.names:
                 if name not in facts.names:
@@ -782,6 +942,155 @@ def _check_escape(stmt: ast.Escape, diags: list[Diagnostic]) -> None:
         )
     except ValueError as exc:  # e.g. a NUL character on older Pythons
         diags.append(error("E107", f"`!` block is not valid Python: {exc}", stmt.span))
+
+
+_ELSE_WORD = re.compile(r"(?<![A-Za-z_0-9])ELSE(?![A-Za-z_0-9])", re.IGNORECASE)
+
+
+def _compiles(code: str) -> bool:
+    try:
+        compile(code, "<escape>", "exec", pyast.PyCF_ONLY_AST)
+    except (SyntaxError, ValueError, RecursionError, MemoryError):
+        return False
+    return True
+
+
+def _check_one_line_if_escape(
+    stmt: ast.If, then: ast.Escape, texts: dict[str, list[str]], diags: list[Diagnostic]
+) -> bool:
+    """E107 for `IF c THEN ! a ELSE b`: the escape took the ELSE (Python cannot run it).
+    True when reported (the plain E107 is then left out)."""
+    code = then.code
+    m = _ELSE_WORD.search(code)
+    if m is None or len(then.lines) != 1 or _compiles(code):
+        return False
+    line = then.lines[0]
+    span = ast.Span(then.span.path, line.line, line.col + m.start(), line.line, line.col + m.end())
+    cond = _span_text(stmt.branches[0][0].span, texts) or "condition"
+    orelse = code[m.end() :].strip() or "statement"
+    block = [
+        f"IF {cond} THEN",
+        f"    ! {code[: m.start()].strip()}",
+        "ELSE",
+        f"    {orelse}",
+        "ENDIF",
+    ]
+    diags.append(
+        error(
+            "E107",
+            "a `!` escape in a one-line IF runs to the end of the line: its ELSE went to Python",
+            span,
+            f"Python got `{code}`",
+            "in a one-line IF a `!` escape must come last; use the block form:\n"
+            + "\n".join("      " + b for b in block),
+        )
+    )
+    return True
+
+
+def _span_text(span: ast.Span, texts: dict[str, list[str]]) -> str:
+    lines = texts.get(span.path)
+    if lines is None or span.line != span.end_line or not 1 <= span.line <= len(lines):
+        return ""
+    return lines[span.line - 1][span.col - 1 : span.end_col - 1]
+
+
+# W206: a `%` that cuts Python code. At most one blank before the `%`; the code before it
+# ends in an operand; the comment starts like one: a number, or a name followed by a
+# symbol operator, or a name and a closing bracket that the code before left open, or
+# any name right after a `%` with no blank before it (`n%k`) or after a string literal
+# (`'%d' % n`), possibly after `(`, `[` or
+# a sign; and the block compiles with the comment put back as code. A prose comment
+# (`% the count`, `% radians`, `% left-hand`) does not.
+_ENDS_IN_OPERAND = re.compile(r"""(?:[A-Za-z_0-9)\]}]|(?<!\\)['"])$""")
+_NUMBER_START = re.compile(r"(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?(?![A-Za-z_])")
+_NAME_THEN_OPERATOR = re.compile(
+    r"[A-Za-z_][A-Za-z_0-9]*[ \t]*(?:\*\*|//|==|!=|<=|>=|[-+*/%@<>&|^~]|\.[A-Za-z_]|\(|\[)"
+)
+_NAME_THEN_CLOSER = re.compile(r"[A-Za-z_][A-Za-z_0-9]*[ \t]*[)\],]")
+_HYPHENATED = re.compile(r"[A-Za-z_][A-Za-z_0-9]*-[A-Za-z]")
+_SIMPLE_OPERAND = re.compile(r"[A-Za-z_0-9.]+$")
+
+
+def _open_brackets(code: str) -> int:
+    depth = 0
+    for ch in code:
+        depth += ch in "([{"
+        depth -= ch in ")]}"
+    return depth
+
+
+def _starts_like_operand(text: str, open_brackets: bool, glued: bool) -> bool:
+    text = text.lstrip(" \t+-~([")
+    if _NUMBER_START.match(text):
+        return True
+    if glued and _IDENTIFIER.match(text):  # `n%k`: no comment is written so
+        return True
+    if _HYPHENATED.match(text):
+        return False
+    if (m := _NAME_THEN_OPERATOR.match(text)) and not m.group().endswith("="):
+        return True
+    return open_brackets and _NAME_THEN_CLOSER.match(text) is not None
+
+
+def _check_escape_percent(
+    stmt: ast.Escape, lines: list[str] | None, diags: list[Diagnostic]
+) -> None:
+    """W206 where a `%` comment on a `!` line cut what reads as Python's `%` operator
+    (`! y = x % 2` runs `y = x`): the block compiles with the comment put back as code."""
+    if lines is None:
+        return
+    for k, line in enumerate(stmt.lines):
+        if not 1 <= line.line <= len(lines):
+            continue
+        text, start = lines[line.line - 1], line.col - 1
+        if text[start : start + len(line.code)] != line.code:
+            continue  # the code's text is not where the span says (should not happen)
+        rest = text[start + len(line.code) :]
+        comment = rest.lstrip(" \t")
+        gap = len(rest) - len(comment)
+        # An operator has at most one blank before it; a comment after code, more (PEP 8
+        # asks two before a `#`, and `! print(x)   % 3` shows what the line prints).
+        if not comment.startswith("%") or not line.code.strip() or rest[:gap] not in ("", " "):
+            continue
+        before = line.code.rstrip()
+        if not _ENDS_IN_OPERAND.search(before) or not _starts_like_operand(
+            comment[1:], _open_brackets(before) > 0, gap == 0 or before[-1] in "'\""
+        ):
+            continue
+        # Put the comment back as code, up to each later `%` in turn: does Python take it?
+        pieces = comment[1:].split("%")
+        for n in range(1, len(pieces) + 1):
+            restored = line.code + rest[:gap] + "%" + "%".join(pieces[:n])
+            code = "\n".join(
+                restored.rstrip() if j == k else other.code for j, other in enumerate(stmt.lines)
+            )
+            if _compiles(code):
+                diags.append(_percent_warning(stmt, line, before, pieces[0], gap))
+                break
+
+
+def _percent_warning(
+    stmt: ast.Escape, line: ast.EscapeLine, before: str, after: str, gap: int
+) -> Diagnostic:
+    col = line.col + len(line.code) + gap
+    span = ast.Span(stmt.span.path, line.line, col, line.line, col + 1)
+    left = re.search(r"[A-Za-z_0-9.]+$", before)
+    right = re.match(r"[ \t]*([A-Za-z_0-9.]+)", after)
+    if before.endswith(("'", '"')):
+        fix = "for string formatting use an f-string or str.format"
+    elif left and right and _SIMPLE_OPERAND.match(right.group(1)):
+        a, b = left.group(), right.group(1)
+        fix = f"for the remainder write np.mod({a}, {b}) (or mod({a}, {b}))"
+    else:
+        fix = "for the remainder write np.mod(a, b) (or mod(a, b))"
+    return warning(
+        "W206",
+        f"`%` starts a comment here, so Python runs only `{before.strip()}`",
+        span,
+        "a MatRoL comment, also on `!` lines",
+        f"{fix}; a comment after code should not start like an operand",
+    )
 
 
 def _escape_span(stmt: ast.Escape, exc: SyntaxError) -> ast.Span:
