@@ -88,6 +88,7 @@ def show_value(value: object) -> str:
 
     if isinstance(value, (bool, np.bool_)):
         return "1" if value else "0"
+
     def number(v: float) -> str:
         return f"{float(v) + 0.0:.6g}"  # + 0.0: no "-0"
 
@@ -278,6 +279,7 @@ class ReplSession:
             self._status.restart()
         try:
             status = self.run.execute()
+            self.session.settle()
         finally:
             if self._status is not None:
                 self._status.clear()

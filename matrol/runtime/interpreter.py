@@ -225,8 +225,6 @@ class Interpreter:
         self._no_span = ast.Span(program.path, 0, 0, 0, 0)
         self.trace: Callable[[Op], None] | None = None
         """Called with each operation before it runs (--trace); set before the first tick."""
-        self.warn: Callable[[str, str, ast.Span, str], None] | None = None
-        """Where a runtime warning goes (Run.warn): code, message, span, hint."""
         self.finished = False
         self.shared: dict[str, object] | None = None
         """The GLOBAL values of all programs on the clock (set by the Scheduler)."""
@@ -301,8 +299,6 @@ class Interpreter:
                 if arm.failure is not None:
                     failure, arm.failure = arm.failure, None
                     raise self._error(op, MotionError(failure))
-                if arm.force_on and self.warn is not None:
-                    self._check_contact(op)
                 pc += 1
             elif isinstance(nxt, float):  # DELAY: wait until that time
                 while arm.time < nxt:
@@ -513,31 +509,6 @@ class Interpreter:
             raise ValueError(f"NULLMOVE joint must be 1..{n}, got {joint:g}")
         arm.null_move(int(joint) - 1, _scalar(self._eval(op.b), "NULLMOVE angle"))
         return _WAIT
-
-    def _check_contact(self, op: Op) -> None:
-        """FORCE tells the truth: a motion under a FORCE that asks for a contact force,
-        on a robot that senses force, and that ended with less than half of it measured,
-        gets warning W302 at its line, with the distance left and the force measured."""
-        arm = self.arm
-        if arm.controller.kf is None or op.kind == "nullmove":
-            return
-        reaction = arm.f_d[:3]  # what the sensor reads when the tool applies the force
-        asked = float(np.linalg.norm(reaction))
-        if asked == 0.0:
-            return
-        measured = float(arm.backend.wrench[:3] @ reaction) / asked
-        if measured >= 0.5 * asked:
-            return
-        left = math.dist(arm.x_d[:3], arm.here()[:3])
-        self.warn(
-            "W302",
-            f"the motion under FORCE ended without contact: {left * 1000:.0f} mm from its "
-            f"target, {max(measured, 0.0):.1f} N measured of the {asked:.1f} N asked",
-            op.span,
-            "under FORCE the approach is slow (docs/scene.md): wait for the contact "
-            f"(REPEAT ... UNTIL norm(robot.wrench(1:3)) > {0.9 * asked:.0f}), or send the "
-            "motion further",
-        )
 
     # --- errors ------------------------------------------------------------------------
 

@@ -50,7 +50,6 @@ class Run:
         self.arm = Arm(backend)
         self.namespace = make_namespace(self.arm)
         self.interpreter = Interpreter(program, self.arm, self.namespace)
-        self.interpreter.warn = self.warn
         for name, value in self.options.globals.items():
             self.namespace[name] = value
             self.interpreter.global_names.append(name)
@@ -75,7 +74,6 @@ class Run:
         """Make `interpreter` the program this run executes next, on the same arm, clock
         and hooks (the REPL runs each input so, sharing its namespace and frames)."""
         self.interpreter = interpreter
-        interpreter.warn = self.warn
         self.program = interpreter.program
         self.scheduler.set_tasks([Task(interpreter, self.arm)])
 
@@ -170,7 +168,9 @@ class Run:
     def _current_span(self) -> ast.Span:
         """The statement running now, in its own file (line 1 before the first)."""
         span = self.interpreter.span
-        line = span.line or 1
+        if span.line:
+            return span
+        line = 1
         return ast.Span(span.path, line, 1, line, 1)
 
     def _stop(self) -> None:

@@ -113,7 +113,7 @@ class Session:
 
     def __init__(self, prepared: Prepared, backend=None) -> None:
         from matrol.runtime.runner import Run, RunOptions
-        from matrol.session import grasps
+        from matrol.session import contact, grasps
         from matrol.vision.session import attach
 
         spec = self.spec = prepared.spec
@@ -136,6 +136,7 @@ class Session:
         run.vision = attach(run, spec.camera_rate, spec.camera_noise, seed,
                             drop=spec.camera_drop, occlude=spec.camera_occlude)  # fmt: skip
         self._grasps = grasps.install(run)  # "grasps", W301 (where the gripper is sensed)
+        self._contact = contact.install(run)  # W302 (where the arm closes a force loop)
         self._log = None
         self._log_path = None if spec.log is None else Path(spec.log)
         self._temporary_log = False
@@ -220,12 +221,19 @@ class Session:
         finally:
             self._close_outputs()
             try:
+                self.settle()
                 self.report = of_run(self.run, self.diagnostics, self.spec.to_json(), self._grasps)
             finally:
                 self.close()
         if self.spec.report:
             self.report.write(self.spec.report)
         return self.run.status
+
+    def settle(self) -> None:
+        """Decide what the watches were still waiting for (a motion's contact), as a
+        program's end does; the REPL calls it after each input."""
+        if self._contact is not None:
+            self._contact.finish()
 
     def write_plot(self) -> Path | None:
         """--plot, from the run's log (after execute); PlotError says what went wrong."""

@@ -54,3 +54,24 @@ def test_zero_force_and_no_sensor_are_not_warned(tmp_path, capsys):
     out = tmp_path / "k.json"
     assert main(["run", str(path), "--backend", "kinematic", "--report", str(out)]) == 0
     assert json.loads(out.read_text())["warnings"] == []
+
+
+def test_waiting_for_the_contact_after_the_motion_is_not_warned(tmp_path, capsys):
+    """The motion ends 1 cm above the bench, then the program waits while the force loop
+    brings the tool down (W302's own hint): the contact comes, no warning."""
+    short = f"MOVE [0.5 0 {SURFACE_TCP_Z + 0.01:.4f} 0 0 1 0]\n"
+    source = "FRAME cube_A = [0.8 0.35 0.325 1 0 0 0]\nSPEED 0.5\n" + ABOVE + \
+        "SPEED 0.05\nFORCE 1, [0 0 -10]\n" + short + \
+        "REPEAT\n  DELAY 0.05\nUNTIL norm(robot.wrench(1:3)) > 9\n"  # fmt: skip
+    report, _ = _run(tmp_path, capsys, source, "--max-time", "20")
+    assert report["status"] == "ok" and report["warnings"] == []
+
+
+def test_the_next_motion_before_the_contact_is_warned_at_the_first(tmp_path, capsys):
+    """Each motion that found no contact is warned when the next one starts (or FORCE
+    changes), at its own line."""
+    moves = "MOVE HERE + [0 0 -0.01]\nMOVE HERE + [0 0.02 0]\n"
+    source = "FRAME cube_A = [0.8 0.35 0.325 1 0 0 0]\nSPEED 0.5\n" + ABOVE + \
+        "FORCE 1, [0 0 -10]\n" + moves + "FORCE 0\n"  # fmt: skip
+    report, _ = _run(tmp_path, capsys, source)
+    assert [(w["code"], w["line"]) for w in report["warnings"]] == [("W302", 5), ("W302", 6)]
