@@ -311,12 +311,32 @@ class Program:
     caption shows a statement's own file and text without reading the disk again."""
 
     def line_text(self, span: Span) -> str:
-        """The stripped source line a span starts on, in its own file ("" if unknown)."""
+        """The statement's text on the line its span starts on, in its own file, without
+        its `%` comment and padding ("" if unknown): what a trace or a caption shows."""
         text = self.sources.get(span.path, self.source if span.path == self.path else None)
-        if text is None or span.line < 1:
+        if text is None or not 1 <= span.line <= text.count("\n") + 1:
             return ""
-        lines = text.split("\n")  # as the lexer counts lines
-        return lines[span.line - 1].strip() if span.line <= len(lines) else ""
+        line = text.split("\n")[span.line - 1]  # as the lexer counts lines
+        start = max(span.col, 1) - 1
+        end = span.end_col - 1 if span.end_line == span.line and span.end_col > span.col else None
+        return _without_comment(line[start:end]).strip()
+
+
+def _without_comment(text: str) -> str:
+    """`text` up to a `%` that stands outside a string literal (a comment, also on `!`
+    lines). A `'` right after a value (`x'`, `]'`) is Matlab's transpose, not a quote."""
+    quote = None
+    for i, c in enumerate(text):
+        if quote:
+            if c == quote:
+                quote = None
+        elif c == '"' or (
+            c == "'" and not (i and (text[i - 1].isalnum() or text[i - 1] in "_])'."))
+        ):
+            quote = c
+        elif c == "%":
+            return text[:i]
+    return text
 
 
 def walk_statements(body: list[Stmt]):
