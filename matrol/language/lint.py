@@ -631,13 +631,12 @@ def _check_constants(flow: _Flow, diags: list[Diagnostic], check_reach: bool) ->
                 _check_fraction(stmt, folder, diags)
             elif isinstance(stmt, ast.Grip):
                 _check_grip(stmt, folder, diags)
-        reach: list[tuple[ast.Expr, np.ndarray, tuple[np.ndarray, np.ndarray] | None]] = []
+        reach: list[tuple[ast.Expr, np.ndarray, tuple[np.ndarray, float | None, _Folder]]] = []
         for target, distance in _pose_targets(flow):
             pose = _check_pose(target, folder, diags)
             if pose is None:
                 continue
-            mirror = _mirrored(pose)
-            shown = None if mirror is None else _mirrored_frame(target, folder, mirror)
+            stated, d = pose, None
             if distance is not None:  # APPRO F, d goes to F moved back d along tool z
                 d = _scalar(folder.fold(distance))
                 if d is None:
@@ -645,10 +644,9 @@ def _check_constants(flow: _Flow, diags: list[Diagnostic], check_reach: bool) ->
                 if d < 0:
                     diags.append(_negative_appro(distance, d))
                 pose = offset_tool(pose, [0.0, 0.0, -d])
-                mirror = None if mirror is None else offset_tool(mirror, [0.0, 0.0, -d])
             elif isinstance(target, ast.FrameRef):
                 continue  # a bare frame is checked where it is set
-            reach.append((target, pose, None if mirror is None else (mirror, shown)))
+            reach.append((target, pose, (stated, d, folder)))
         for offset, size in folder.bad_offsets.values():
             diags.append(
                 error(
@@ -718,6 +716,8 @@ is rare (and can be written with qz = -1)."""
 
 
 def _check_scalar_last(v: np.ndarray, span: ast.Span, diags: list[Diagnostic]) -> None:
+    if not v[6] > 9.0 * abs(v[3]):  # necessary for the rule below; true of few frames
+        return
     norm = float(np.linalg.norm(v[3:]))
     if not norm > 0:
         return
@@ -824,19 +824,26 @@ def _ik_miss(pose: tuple[float, ...]) -> tuple[float, float] | None:
 def _check_reach(
     target: ast.Expr,
     pose: np.ndarray,
-    mirror: tuple[np.ndarray, np.ndarray] | None,
+    stated: tuple[np.ndarray, float | None, _Folder],
     diags: list[Diagnostic],
 ) -> None:
     """E108; the hint shows the mirrored frame (the conjugate quaternion) when the robot
-    reaches that one: the rotation a reader of Hamilton quaternions (ROS, Eigen) meant."""
+    reaches that one: the rotation a reader of Hamilton quaternions (ROS, Eigen) meant.
+    `stated` is the target's pose before an APPRO distance, that distance, the folder."""
     miss = _ik_miss(tuple(np.round(pose, 9).tolist()))
     if miss is None:
         return
     pos_err, ori_err = miss
     hint = "frames are in metres in the robot base frame; check the numbers"
-    if mirror is not None and _ik_miss(tuple(np.round(mirror[0], 9).tolist())) is None:
+    base, d, folder = stated
+    mirror = _mirrored(base)
+    reached = None
+    if mirror is not None:
+        reached = mirror if d is None else offset_tool(mirror, [0.0, 0.0, -d])
+    if reached is not None and _ik_miss(tuple(np.round(reached, 9).tolist())) is None:
+        shown = _mirrored_frame(target, folder, mirror)
         hint = (
-            f"the mirrored frame {_fmt_frame(mirror[1])} is reachable: MatRoL reads "
+            f"the mirrored frame {_fmt_frame(shown)} is reachable: MatRoL reads "
             "[qw qx qy qz] as Matlab's quat2dcm does, the mirror image of ROS and Eigen; "
             "the rotation they mean is the conjugate [qw -qx -qy -qz]"
         )
