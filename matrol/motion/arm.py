@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from matrol.motion.controller import TaskController
-from matrol.motion.follow import JERK_RATE, Follower
+from matrol.motion.follow import Follower
 from matrol.motion.pose import as_pose, pose_to_frame
 from matrol.motion.rotations import matrix_to_quat, quat_angle, quat_to_matrix, rotation_log
 from matrol.motion.timing import TimingLaw, make_timing
@@ -280,24 +280,21 @@ class Arm:
         self.x_d[:] = as_pose(pose)
         self.xd_d[:] = 0.0
 
-    def follow(self, pose: Array, period: float | None = None) -> None:
-        """Make `pose` the goal of a smooth online motion (a servo's reference, one per
-        camera frame): x_d and xd_d follow the goals within SPEED, ACC and the model's
-        jerk limit (matrol.motion.follow). `period`: the goals' nominal period, s. No
-        settling: the arm is not busy while it follows."""
+    def follow(self, pose: Array, rate: float) -> None:
+        """Make `pose` the goal of a smooth online motion (a servo's goal, updated each
+        camera frame): x_d moves toward it at `rate` (lambda, 1/s) within SPEED and ACC
+        (matrol.motion.follow), starting from the current x_d, xd_d.
+        No settling: the arm is not busy while it follows."""
         f, m = self._follower, self.model
-        now = self.backend.time
         if not self._following:
             self._cart = self._joint = None
             self._settle_until = -1.0
-            if period is not None:
-                f.period = float(period)
-            f.start(now, self.x_d, self.xd_d)
+            f.start(self.backend.time, self.x_d, self.xd_d)
             self._following = True
         f.set_limits(self.speed * m.v_max, self.speed * m.w_max, self.acc * m.a_max,
-                     self.acc * m.alpha_max, JERK_RATE * self.acc * m.a_max,
-                     JERK_RATE * self.acc * m.alpha_max)  # fmt: skip
-        f.set_goal(now, as_pose(pose))
+                     self.acc * m.alpha_max)  # fmt: skip
+        f.set_rate(rate)
+        f.set_goal(as_pose(pose))
 
     def null_move(self, joint: int | None, target: float | Array | None) -> None:
         """NULLMOVE: self-motion of `joint` (0-based) to `target`, or toward a posture, or

@@ -1,49 +1,54 @@
-r"""An online follower: a stream of goal poses (a servo's references, 30 Hz) in, a smooth
-desired motion x_d, xdot_d out, every control tick.
+r"""An online follower: a goal pose D (a servo's, updated at 30 Hz) in, a smooth desired
+motion x_d, xdot_d out, every control tick.
 
-A visual servo computes a new reference pose every camera frame. Stepping x_d there
-at once (zero feed-forward) makes the controller's P term turn every frame into a
-velocity step: a 30 Hz sawtooth of joint speeds, joint accelerations ten times a MOVE's.
-The follower instead re-plans, at every new goal, one C2 segment from its own current
-state and samples it at every tick.
+A visual servo measures, every camera frame, where the TCP should end: the goal D, in
+base coordinates (matrol.vision.servo). For a resting target D is nearly constant; it
+changes with the camera's noise and as the estimate improves. Writing a new reference
+every frame (the discrete law x <- x (x^-1 D)^{K_g}) makes the reference a 30 Hz
+staircase: the controller's P term turns every step into a velocity step, and the joints
+jerk at the camera rate. The follower instead moves x_d toward the latest D continuously,
+one control tick at a time, with the discrete law's rate and within the arm's limits.
 
-State and coordinates. Six axes: the position p (base frame) and the orientation as a
-rotation vector phi in the tangent space of the segment's base rotation R_b (the desired
-rotation when the segment started): R(phi) = exp(phi) R_b, so phi = 0, phi' = omega at the
-start. Each new goal re-bases, so phi stays a few degrees at most.
+The law. e = [D_p - p_d ; theta u] (6,), theta u the rotation vector of D_R R_d^T (base
+frame). The first-order command
 
-The segment. Goals g_k arrive at t_k (period T_k, measured; nominal 1/rate). The goal's
-own velocity and acceleration are estimated from the stream,
+    v_cmd = s lambda e,    lambda = -ln(1 - K_g) f    (f the camera rate),
 
-    u_k = (g_k - g_{k-1}) / T_k,      b_k = (u_k - u_{k-1}) / T_k,
+decays e as exp(-lambda t), i.e. by (1 - K_g) per camera period, as the discrete law did.
+The factor s <= 1, one for position and rotation so that the two stay in step (the TCP
+keeps a straight line toward D), caps each group's speed |v_cmd| at
 
-(rotations: u_k = log(R_k R_{k-1}^T) / T_k, in the base frame), u_k clamped to the speed
-limit and b_k to half the acceleration limit. The segment is the quintic x(tau), tau in
-[0, T], from the current (x, x', x'') to the end state (g_k, u_k, b_k):
+    min(v_lim, b(|e|)),    b(e) = lambda e                     for e <= a_b / lambda^2,
+                           b(e) = sqrt(2 a_b e - (a_b / lambda)^2)   above,
 
-    x(tau) = c0 + c1 tau + ... + c5 tau^5,    c0, c1, 2 c2 = x, x', x''(start),
-    c3 = (20 h - (8 v1 + 12 v0) T - (3 a0 - a1) T^2) / (2 T^3),
-    c4 = (-30 h + (14 v1 + 16 v0) T + (3 a0 - 2 a1) T^2) / (2 T^4),
-    c5 = (12 h - 6 (v1 + v0) T - (a0 - a1) T^2) / (2 T^5),     h = g_k - x(start).
+with a_b = BRAKE_FRACTION a_lim. b is the braking curve: along it the deceleration it asks
+for, b b', is a_b on the upper branch and lambda^2 e <= a_b on the lower one, and b is C1
+where they meet. Without it, at full speed the command would drop from v_lim to zero over
+the last v_lim / lambda (24 mm at 0.5 m/s), a deceleration of lambda v_lim (10 m/s^2), which
+no motion within ACC can follow: it would overshoot by v_lim^2 / (2 a_lim).
 
-T starts at the goal period and is stretched (T <- T min(2, max(1.05, r^(1/3))), r the
-worst of peak jerk / J and peak acceleration / A over the segment, per group: position and
-rotation) until the segment keeps within the jerk limit J and the acceleration limit A.
-A is ACC_HEADROOM times the arm's ACC limit (the servo's reference brakes that hard) and
-J = JERK_RATE times ACC's: the acceleration reaches its limit in a fraction of a goal
-period, or every segment would stretch and the follower lag the servo by frames.
-Position, velocity and acceleration are continuous at every re-plan (the new segment
-starts from the old one's state), so the acceleration changes by at most J dt a tick.
-Reaching the goal with the goal's own velocity is what removes the lag of a plain
-second-order filter on a ramp. When a segment ends with no newer goal, one more segment
-comes to rest on the last goal (end state (g_k, 0, 0)); then it holds.
+The desired twist v_d follows v_cmd through a second-order, acceleration- and
+speed-limited filter, integrated every tick dt:
 
-Sampling. One (6x6) @ (6x3) product of the coefficients with the powers of tau gives
-position, velocity and acceleration of the six axes; the orientation is
-R = exp(phi) R_b, and the angular velocity omega = J_l(phi) phi' with
-J_l(phi) = I + (1 - cos t)/t^2 [phi]x + (t - sin t)/t^3 [phi]x^2, t = |phi|.
-Per tick: a few float operations, one matrix product into preallocated arrays; re-plans
-(one per goal) allocate.
+    a     = k_v (v_cmd - v_d),   |a| <= a_lim,     k_v = KV_FACTOR lambda,
+    v_d  += a dt,                |v_d| <= v_lim,
+    x_d   <- x_d (+) v_d dt                   (position p += v dt; R <- exp(omega dt) R),
+
+the clips on the norms of each group (position, rotation), with one factor for both. With
+k_v = 2 lambda the linear part, s^2 + k_v s + k_v lambda, has its poles at -lambda (1 +- i):
+the error decays as exp(-lambda t), by (1 - K_g) a camera period, with a 4 % overshoot.
+The arm gets x_d and xdot_d = v_d as feed-forward; v_d is exactly the forward difference
+of x_d (x_d(t + dt) = x_d(t) (+) v_d(t) dt), so an arm that tracks its
+reference moves as v_d and its tracking error stays near zero. a_lim, v_lim are SPEED's
+and ACC's (matrol.motion.arm.Arm.follow).
+
+No jerk limit. Rate-limiting the acceleration inside this loop (a += clip(a_want - a,
+j dt)) adds a lag the loop cannot see: near the goal, with j = 15 a_lim, it made a limit
+cycle of 5 to 7 mm at 4 Hz (the linear loop's natural frequency is sqrt(2) lambda = 29
+rad/s, so any swing over about j / 29^3 saturates the jerk), and it lowered the listing's
+peak joint acceleration by less than it cost (docs/vision.md).
+
+Per tick: about a hundred float operations on Python floats, no allocation.
 """
 
 from __future__ import annotations
@@ -53,250 +58,175 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from matrol.motion.rotations import matrix_to_quat, quat_to_matrix, rotation_log
-
 Array = NDArray[np.float64]
 
-MIN_PERIOD_S = 1e-3
-MAX_PERIOD_S = 0.1
-"""A goal period outside these bounds (the first goal, a pause) is read as the nominal one."""
-JERK_RATE = 60.0
-"""1/s: the jerk limit is this times the acceleration limit (an acceleration rises to its
-limit in 1/60 s, half a camera period). The model's j_max (20 m/s^3 at a_max) would
-take 50 ms, longer than a goal period: every goal would stretch its segment, and the
-follower would lag the servo by several frames."""
-ACC_HEADROOM = 1.5
-"""The follower's acceleration limits are this times the ones it is given (SPEED/ACC's):
-a servo's reference brakes at up to 1.5 ACC (matrol.vision.servo.BRAKE_FACTOR), and a
-follower held to ACC itself would fall behind it and stretch every segment."""
-END_ACC_FRACTION = 0.5
-"""The goal's estimated acceleration b_k is clamped to this fraction of the limit: the
-segment must end with it, so at the limit itself no stretch of T could satisfy the check."""
-_PEAK_SAMPLES = 9
-_STRETCH_ITERATIONS = 12
+KV_FACTOR = 2.0
+"""k_v = KV_FACTOR lambda. 2: the linear part's poles are -lambda (1 +- i), so its error
+decays as exp(-lambda t), the discrete law's rate, with 4 % overshoot (damping 0.71). The
+critically damped 4 lambda answers a jump of the goal (camera noise, a refined estimate)
+with twice the acceleration: on the listing it took the servo's peak joint acceleration
+to 1.77 times APPRO 2's, against 1.37 at 2 (docs/vision.md)."""
+BRAKE_FRACTION = 0.7
+"""The braking curve decelerates at this fraction of the acceleration limit. The margin up
+to the limit absorbs a goal that jumps nearer while braking; at 0.9 such jumps braked at
+the limit in translation and rotation at once (peak joint acceleration 1.77 times APPRO
+2's on the listing, 1.16 at 0.7, for 0.04 s more from FRAME 1)."""
+LAMBDA_MAX = 100.0
+"""1/s: K_g = 1 (the whole correction in one frame) would make lambda infinite; this caps
+it (k_v dt = 0.4 at 1 kHz, well inside the explicit integration's stability)."""
+
+
+def servo_rate(gain: float, camera_rate: float) -> float:
+    """lambda = -ln(1 - K_g) f, the continuous rate of a discrete fraction K_g per frame
+    (capped at LAMBDA_MAX)."""
+    if gain >= 1.0:
+        return LAMBDA_MAX
+    return min(LAMBDA_MAX, -math.log(1.0 - gain) * camera_rate)
 
 
 class Follower:
-    """Follows goal poses [x y z qw qx qy qz] (Hamilton) as one smooth motion.
+    """x_d, xdot_d following a goal pose [x y z qw qx qy qz] (Hamilton, base frame); see
+    the module docstring. Limits: `v`, `w` (m/s, rad/s), `a`, `alpha` (m/s^2, rad/s^2),
+    `rate` is lambda (1/s)."""
 
-    Limits: `v`, `w` (m/s, rad/s), `a`, `alpha` (m/s^2, rad/s^2), `j`, `j_rot` (m/s^3,
-    rad/s^3). `period` is the nominal goal period (s). See the module docstring."""
-
-    def __init__(self, period: float = 1.0 / 30.0) -> None:
-        self.period = float(period)
-        self.v = 0.5
-        self.w = 1.0
-        self.a = 1.0
-        self.alpha = 2.0
-        self.j = 20.0
-        self.j_rot = 40.0
-        self._coef: Array = np.zeros((6, 6))  # rows: x y z phi_x phi_y phi_z; cols: powers
-        self._powers: Array = np.zeros((6, 3))  # [tau^k, d/dtau, d2/dtau2] per power k
-        self._powers[0, 0] = 1.0
-        self._out: Array = np.zeros((6, 3))  # position, velocity, acceleration per axis
-        self._R_b: Array = np.eye(3)
-        self._q_b: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
-        self._t0 = 0.0
-        self._T = self.period
-        self._goal: Array = np.zeros(7)
-        self._goal_R: Array = np.eye(3)
-        self._u: Array = np.zeros(6)  # goal velocity estimate
-        self._t_goal = -math.inf
-        self._resting = True  # the current segment ends at rest on the goal
+    def __init__(self, rate: float = servo_rate(0.5, 30.0)) -> None:
+        self.v, self.w, self.a, self.alpha = 0.5, 1.0, 1.0, 2.0
+        self.rate = 0.0
+        self.k_v = 0.0
+        self.set_rate(rate)
+        # State: position, orientation (quaternion), twist, acceleration; Python floats.
+        self._p = [0.0, 0.0, 0.0]
+        self._q = [1.0, 0.0, 0.0, 0.0]
+        self._v = [0.0] * 6
+        self._gp = [0.0, 0.0, 0.0]  # goal
+        self._gq = [1.0, 0.0, 0.0, 0.0]
+        self._t = 0.0
         self.active = False
 
-    # --- set-up ---------------------------------------------------------------------
+    # --- set-up -----------------------------------------------------------------------
 
-    def set_limits(self, v: float, w: float, a: float, alpha: float, j: float,
-                   j_rot: float) -> None:  # fmt: skip
-        self.v, self.w, self.j, self.j_rot = v, w, j, j_rot
-        self.a, self.alpha = ACC_HEADROOM * a, ACC_HEADROOM * alpha
+    def set_limits(self, v: float, w: float, a: float, alpha: float) -> None:
+        self.v, self.w, self.a, self.alpha = float(v), float(w), float(a), float(alpha)
+
+    def set_rate(self, rate: float, kv_factor: float = KV_FACTOR) -> None:
+        """lambda (1/s) and k_v = kv_factor lambda."""
+        if not rate > 0.0:
+            raise ValueError(f"the follower's rate must be positive, got {rate}")
+        self.rate = float(rate)
+        self.k_v = kv_factor * self.rate
 
     def start(self, t: float, pose: Array, twist: Array) -> None:
-        """Begin at `pose` moving with `twist` [v; omega] (base frame), at time t."""
-        pose = np.asarray(pose, float)
-        self._rebase(quat_to_matrix(pose[3:] / np.linalg.norm(pose[3:])))
-        self._coef[:] = 0.0
-        self._coef[:3, 0] = pose[:3]
-        self._coef[:, 1] = twist
-        self._goal[:3] = pose[:3]
-        self._goal[3:] = matrix_to_quat(self._R_b)
-        self._goal_R = self._R_b.copy()
-        self._u[:] = 0.0
-        self._t0 = t
-        self._T = 0.0
-        self._t_goal = -math.inf
-        self._resting = False  # the first sample plans the stop on `pose`, unless a goal comes
+        """Begin at `pose` moving with `twist` [v; omega] (base frame) at time t, with the
+        goal there (no motion until set_goal)."""
+        p = [float(x) for x in pose[:3]]
+        q = _unit([float(x) for x in pose[3:7]])
+        self._p, self._q = p, q
+        self._gp, self._gq = list(p), list(q)
+        self._v = [float(x) for x in twist[:6]]
+        self._t = float(t)
         self.active = True
 
-    # --- goals ------------------------------------------------------------------------
+    def set_goal(self, pose: Array) -> None:
+        """The goal D from now on."""
+        self._gp = [float(pose[0]), float(pose[1]), float(pose[2])]
+        self._gq = _unit([float(pose[3]), float(pose[4]), float(pose[5]), float(pose[6])])
 
-    def set_goal(self, t: float, pose: Array) -> None:
-        """A new goal at time t: re-plan from the state at t toward it."""
-        pose = np.asarray(pose, float)
-        R_g = quat_to_matrix(pose[3:] / np.linalg.norm(pose[3:]))
-        period = t - self._t_goal
-        fresh = MIN_PERIOD_S <= period <= MAX_PERIOD_S
-        if not fresh:
-            period = self.period
-        u = np.zeros(6)
-        if fresh:
-            u[:3] = (pose[:3] - self._goal[:3]) / period
-            u[3:] = rotation_log(R_g @ self._goal_R.T) / period
-            _clamp_norm(u[:3], self.v)
-            _clamp_norm(u[3:], self.w)
-        b = (u - self._u) / period if fresh else np.zeros(6)
-        _clamp_norm(b[:3], END_ACC_FRACTION * self.a)
-        _clamp_norm(b[3:], END_ACC_FRACTION * self.alpha)
-        self._goal[:3] = pose[:3]
-        self._goal[3:] = matrix_to_quat(R_g)
-        self._goal_R = R_g
-        self._u[:] = u
-        self._t_goal = t
-        self._plan(t, u, b, self.period)
-        self._resting = False
-
-    def _plan(self, t: float, u: Array, b: Array, period: float) -> None:
-        """The quintic from the state at t to (goal, u, b), within the limits."""
-        x0 = np.zeros((6, 3))
-        self._state_at(t, x0)  # position (phi in the old base), velocity, acceleration
-        # Re-base the rotation at the current desired rotation: phi = 0 there.
-        R_now = _exp(x0[3:, 0]) @ self._R_b
-        jl = _jl(x0[3:, 0])
-        x0[3:, 1] = jl @ x0[3:, 1]  # the angular velocity, base frame: phi' at phi = 0
-        x0[3:, 2] = jl @ x0[3:, 2]  # (dropping the J_l' phi' term, |phi| |phi'|^2 small)
-        x0[3:, 0] = 0.0
-        self._rebase(R_now)
-        h = np.empty(6)
-        h[:3] = self._goal[:3] - x0[:3, 0]
-        h[3:] = rotation_log(self._goal_R @ R_now.T)
-        v0, a0 = x0[:, 1], x0[:, 2]
-        T = max(period, MIN_PERIOD_S)
-        for _ in range(_STRETCH_ITERATIONS):
-            c = _quintic(x0[:, 0], v0, a0, h, u, b, T)
-            ratio = self._peak_ratio(c, T)
-            if ratio <= 1.0:
-                break
-            T *= min(2.0, max(1.05, ratio ** (1.0 / 3.0)))
-        self._coef[:] = c
-        self._t0 = t
-        self._T = T
-
-    def _peak_ratio(self, c: Array, T: float) -> float:
-        """Worst of peak |jerk| / J and peak |acceleration| / A over [0, T], per group."""
-        tau = np.linspace(0.0, T, _PEAK_SAMPLES)
-        t2 = tau * tau
-        acc = 2 * c[:, 2:3] + 6 * c[:, 3:4] * tau + 12 * c[:, 4:5] * t2 + 20 * c[:, 5:6] * t2 * tau
-        jerk = 6 * c[:, 3:4] + 24 * c[:, 4:5] * tau + 60 * c[:, 5:6] * t2
-        return max(
-            float(np.max(np.linalg.norm(jerk[:3], axis=0))) / self.j,
-            float(np.max(np.linalg.norm(jerk[3:], axis=0))) / self.j_rot,
-            float(np.max(np.linalg.norm(acc[:3], axis=0))) / self.a,
-            float(np.max(np.linalg.norm(acc[3:], axis=0))) / self.alpha,
-        )
-
-    def _state_at(self, t: float, out: Array) -> None:
-        """Position, velocity, acceleration of the six axes at t (phi in the base R_b)."""
-        tau = min(max(t - self._t0, 0.0), self._T)
-        P = self._powers
-        t2 = tau * tau
-        t3 = t2 * tau
-        P[1, 0] = tau
-        P[2, 0] = t2
-        P[3, 0] = t3
-        P[4, 0] = t3 * tau
-        P[5, 0] = t3 * t2
-        P[1, 1] = 1.0
-        P[2, 1] = 2.0 * tau
-        P[3, 1] = 3.0 * t2
-        P[4, 1] = 4.0 * t3
-        P[5, 1] = 5.0 * t3 * tau
-        P[2, 2] = 2.0
-        P[3, 2] = 6.0 * tau
-        P[4, 2] = 12.0 * t2
-        P[5, 2] = 20.0 * t3
-        np.dot(self._coef, P, out=out)
-
-    # --- the tick -----------------------------------------------------------------------
+    # --- the tick ------------------------------------------------------------------------
 
     def sample(self, t: float, x_d: Array, xd_d: Array) -> None:
-        """The desired pose and twist at t, into x_d (7,) and xd_d (6,)."""
-        if t - self._t0 >= self._T and not self._resting:
-            # The segment is over and no newer goal came: come to rest on the last goal.
-            self._resting = True
-            zero = np.zeros(6)
-            self._u[:] = 0.0
-            self._plan(self._t0 + self._T, zero, zero, self.period)
-        out = self._out
-        self._state_at(t, out)
-        x_d[0] = out[0, 0]
-        x_d[1] = out[1, 0]
-        x_d[2] = out[2, 0]
-        xd_d[0] = out[0, 1]
-        xd_d[1] = out[1, 1]
-        xd_d[2] = out[2, 1]
-        # Orientation: R = exp(phi) R_b; omega = J_l(phi) phi'.
-        px, py, pz = out[3, 0], out[4, 0], out[5, 0]
-        vx, vy, vz = out[3, 1], out[4, 1], out[5, 1]
-        th2 = px * px + py * py + pz * pz
-        if th2 < 1e-12:
-            c1, c2 = 0.5, 1.0 / 6.0
-            s, cq = 0.5, 1.0  # quaternion of exp(phi): [cos(th/2), sin(th/2)/th phi]
-        else:
-            th = math.sqrt(th2)
-            c1 = (1.0 - math.cos(th)) / th2
-            c2 = (th - math.sin(th)) / (th2 * th)
-            s = math.sin(0.5 * th) / th
-            cq = math.cos(0.5 * th)
-        # phi x v, phi x (phi x v)
-        cx, cy, cz = py * vz - pz * vy, pz * vx - px * vz, px * vy - py * vx
-        xd_d[3] = vx + c1 * cx + c2 * (py * cz - pz * cy)
-        xd_d[4] = vy + c1 * cy + c2 * (pz * cx - px * cz)
-        xd_d[5] = vz + c1 * cz + c2 * (px * cy - py * cx)
-        # q = q(exp(phi)) * q_b
-        aw, ax, ay, az = cq, s * px, s * py, s * pz
-        bw, bx, by, bz = self._q_b
-        x_d[3] = aw * bw - ax * bx - ay * by - az * bz
-        x_d[4] = aw * bx + ax * bw + ay * bz - az * by
-        x_d[5] = aw * by - ax * bz + ay * bw + az * bx
-        x_d[6] = aw * bz + ax * by - ay * bx + az * bw
+        """Advance to time t (one step of t - previous t) and write x_d (7,), xd_d (6,)."""
+        h = t - self._t
+        if h > 0.0:
+            self._t = t
+            self._advance(h)
+        x_d[:3] = self._p
+        x_d[3:] = self._q
+        xd_d[:] = self._v
 
-    def _rebase(self, R: Array) -> None:
-        self._R_b = R
-        self._q_b = tuple(matrix_to_quat(R).tolist())
+    def _advance(self, h: float) -> None:
+        p, q, v = self._p, self._q, self._v
+        # x_d(t) = x_d(t - h) (+) v_d(t - h) h: the feed-forward is the forward difference.
+        p[0] += v[0] * h
+        p[1] += v[1] * h
+        p[2] += v[2] * h
+        wx, wy, wz = v[3], v[4], v[5]
+        wn = math.sqrt(wx * wx + wy * wy + wz * wz)
+        if wn > 0.0:
+            half = 0.5 * wn * h
+            s = math.sin(half) / wn
+            aw, ax, ay, az = math.cos(half), s * wx, s * wy, s * wz
+            bw, bx, by, bz = q
+            qw = aw * bw - ax * bx - ay * by - az * bz
+            qx = aw * bx + ax * bw + ay * bz - az * by
+            qy = aw * by - ax * bz + ay * bw + az * bx
+            qz = aw * bz + ax * by - ay * bx + az * bw
+            n = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+            q[0], q[1], q[2], q[3] = qw * n, qx * n, qy * n, qz * n
+        # The error e: position, and the rotation vector of q_D q^-1 (w >= 0).
+        gp, gq = self._gp, self._gq
+        ex, ey, ez = gp[0] - p[0], gp[1] - p[1], gp[2] - p[2]
+        bw, bx, by, bz = q[0], -q[1], -q[2], -q[3]
+        aw, ax, ay, az = gq
+        rw = aw * bw - ax * bx - ay * by - az * bz
+        rx = aw * bx + ax * bw + ay * bz - az * by
+        ry = aw * by - ax * bz + ay * bw + az * bx
+        rz = aw * bz + ax * by - ay * bx + az * bw
+        if rw < 0.0:
+            rw, rx, ry, rz = -rw, -rx, -ry, -rz
+        sn = math.sqrt(rx * rx + ry * ry + rz * rz)
+        if sn > 0.0:
+            k = 2.0 * math.atan2(sn, rw) / sn
+            rx, ry, rz = k * rx, k * ry, k * rz
+        ep = math.sqrt(ex * ex + ey * ey + ez * ez)
+        er = math.sqrt(rx * rx + ry * ry + rz * rz)
+        # v_cmd = s lambda e, s the one factor that keeps both groups under their speed
+        # limit and braking curve.
+        lam = self.rate
+        s = 1.0
+        if ep > 0.0:
+            s = min(s, _allowed(ep, lam, self.v, BRAKE_FRACTION * self.a) / (lam * ep))
+        if er > 0.0:
+            s = min(s, _allowed(er, lam, self.w, BRAKE_FRACTION * self.alpha) / (lam * er))
+        c = s * lam
+        kv = self.k_v
+        # a_want = k_v (v_cmd - v_d), within the acceleration limits (one factor).
+        a0 = kv * (c * ex - v[0])
+        a1 = kv * (c * ey - v[1])
+        a2 = kv * (c * ez - v[2])
+        a3 = kv * (c * rx - v[3])
+        a4 = kv * (c * ry - v[4])
+        a5 = kv * (c * rz - v[5])
+        f = _scale(a0, a1, a2, self.a, _scale(a3, a4, a5, self.alpha, 1.0))
+        f *= h
+        v[0] += a0 * f
+        v[1] += a1 * f
+        v[2] += a2 * f
+        v[3] += a3 * f
+        v[4] += a4 * f
+        v[5] += a5 * f
+        f = _scale(v[0], v[1], v[2], self.v, 1.0)
+        if f < 1.0:
+            v[0], v[1], v[2] = v[0] * f, v[1] * f, v[2] * f
+        f = _scale(v[3], v[4], v[5], self.w, 1.0)
+        if f < 1.0:
+            v[3], v[4], v[5] = v[3] * f, v[4] * f, v[5] * f
 
 
-def _clamp_norm(v: Array, limit: float) -> None:
-    n = float(np.linalg.norm(v))
-    if n > limit > 0.0:
-        v *= limit / n
+def _allowed(e: float, lam: float, v_lim: float, a_b: float) -> float:
+    """The speed allowed at distance e: min(v_lim, b(e)), b the braking curve."""
+    knee = a_b / (lam * lam)
+    b = lam * e if e <= knee else math.sqrt(2.0 * a_b * e - (a_b / lam) ** 2)
+    return b if b < v_lim else v_lim
 
 
-def _quintic(x0: Array, v0: Array, a0: Array, h: Array, v1: Array, a1: Array, T: float) -> Array:
-    """Coefficients (6 axes x 6 powers) of the quintic from (x0, v0, a0) to (x0 + h, v1, a1)
-    in time T (module docstring)."""
-    c = np.empty((6, 6))
-    c[:, 0] = x0
-    c[:, 1] = v0
-    c[:, 2] = 0.5 * a0
-    T2 = T * T
-    c[:, 3] = (20 * h - (8 * v1 + 12 * v0) * T - (3 * a0 - a1) * T2) / (2 * T2 * T)
-    c[:, 4] = (-30 * h + (14 * v1 + 16 * v0) * T + (3 * a0 - 2 * a1) * T2) / (2 * T2 * T2)
-    c[:, 5] = (12 * h - 6 * (v1 + v0) * T - (a0 - a1) * T2) / (2 * T2 * T2 * T)
-    return c
+def _scale(x: float, y: float, z: float, limit: float, f: float) -> float:
+    """min(f, limit / |(x, y, z)|)."""
+    n2 = x * x + y * y + z * z
+    if n2 * f * f > limit * limit:
+        return limit / math.sqrt(n2)
+    return f
 
 
-def _exp(phi: Array) -> Array:
-    from matrol.motion.rotations import rotation_exp
-
-    return rotation_exp(phi)
-
-
-def _jl(phi: Array) -> Array:
-    """The left Jacobian of SO(3): omega = J_l(phi) phi'."""
-    th2 = float(phi @ phi)
-    K = np.array([[0.0, -phi[2], phi[1]], [phi[2], 0.0, -phi[0]], [-phi[1], phi[0], 0.0]])
-    if th2 < 1e-12:
-        return np.eye(3) + 0.5 * K + K @ K / 6.0
-    th = math.sqrt(th2)
-    return np.eye(3) + (1 - math.cos(th)) / th2 * K + (th - math.sin(th)) / (th2 * th) * K @ K
+def _unit(q: list[float]) -> list[float]:
+    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    return [q[0] / n, q[1] / n, q[2] / n, q[3] / n]
