@@ -3,7 +3,7 @@ vsm_config.
 
     ! atks('A')                               % track the cube with letter A
     ! atks('O', near=[0.6, 0.1, 0.33])        % the O cube nearest that point
-    ! [xc,ex,ey] = vsm_Rot(atk_pos,atk_rot)   % one servo step (Eq. 6)
+    ! [xc,ex,ey] = vsm_Rot(atk_pos,atk_rot)   % the servo's goal from a frame (Eq. 6)
     ! vsm_config(Kg=0.4, timeout=3)           % change the servo's parameters
     ! vsm_config(face='top')                  % servo onto the top face, grasp from above
     ! cubes = atk_scan()                      % every cube in view, with its base pose
@@ -29,16 +29,18 @@ Namespace variables, updated at every delivered camera frame while a pattern is 
 
 and, by atk_scan, atk_seen_letters (the letters of the cubes it found, sorted).
 
-vsm_Rot(atk_pos, atk_rot) returns [xc, ex, ey]: xc the new reference it gave the
-controller, as a MatRoL frame [x y z qw qx qy qz] (matrol.motion.pose.pose_to_frame), ex
-the remaining position error (m) and ey the remaining orientation error (rad), as the
-camera saw them (matrol.vision.servo). It is meant to be called every tick in a loop, as
-the listing does; it applies a correction only when a new measurement has arrived since
-its last call and otherwise returns its previous answer and keeps the target. While the
-pattern is not seen it holds the pose; after `timeout` seconds without a sighting (counted
-from the later of the last sighting and the start of the servo episode) it raises
-VisionError naming the pattern, which the interpreter reports as a runtime error at the
-escape's line.
+vsm_Rot(atk_pos, atk_rot) returns [xc, ex, ey]: xc the goal D of the latest measurement,
+the TCP pose the correction leads to (base frame), as a MatRoL frame [x y z qw qx qy qz]
+(matrol.motion.pose.pose_to_frame); ex the remaining position error (m) and ey the
+remaining orientation error (rad), as the camera saw them (matrol.vision.servo). The arm
+follows D smoothly, every tick, at the rate lambda = -ln(1 - K_g) f (Arm.follow,
+matrol.motion.follow). vsm_Rot is meant to be called every tick in a loop, as the listing
+does; it gives the arm a new goal only when a new measurement has arrived since its last
+call and otherwise returns its previous answer. While the pattern is not seen (a lost or
+blind frame) no goal is given: the arm goes on to the last one and rests there. After
+`timeout` seconds without a sighting (counted from the later of the last sighting and the
+start of the servo episode) it raises VisionError naming the pattern, which the
+interpreter reports as a runtime error at the escape's line.
 
 Servo parameters (vsm_config; docs/vision.md):
 
@@ -183,32 +185,29 @@ def _transform(value, what: str) -> Array | None:
 
 
 class _Servo:
-    """vsm_Rot's state across calls within a run."""
+    """vsm_Rot's state across calls within a run: each new measurement's goal D goes to
+    the arm's follower (Arm.follow), which moves the reference toward it every tick."""
 
     def __init__(self, session) -> None:
         self.session = session
         self.pbvs = None
-        self.T_ref: Array | None = None
         self.used_frame = -1
         self.result: list | None = None
 
     def start(self) -> None:
-        """A new episode: the reference starts at the TCP, at rest."""
-        from matrol.motion.pose import pose_to_frame, pose_to_matrix
+        """A new episode (or new parameters): the goal is the TCP until a measurement."""
+        from matrol.motion.pose import pose_to_frame
         from matrol.vision.servo import PBVS, desired_marker_in_camera
 
         s = self.session
         mount = s.camera.mount
         T_d = desired_marker_in_camera(s.config.grip_in_marker(mount), mount)
         self.pbvs = PBVS(T_d, mount, s.config.Kg, s.rate)
-        here = s.arm.here()
-        self.T_ref = pose_to_matrix(here)
         self.used_frame = -1
-        self.result = [pose_to_frame(here), math.inf, math.inf]
+        self.result = [pose_to_frame(s.arm.here()), math.inf, math.inf]
 
     def __call__(self, atk_pos=None, atk_rot=None) -> list:
         from matrol.motion.pose import matrix_to_pose, pose_to_frame
-        from matrol.vision.servo import ServoLimits
 
         s = self.session
         tr = s.tracker
@@ -228,23 +227,18 @@ class _Servo:
                 f"pattern {tr.pattern!r} not seen for {now - since:.1f} s: vsm_Rot gave up "
                 f"after its {s.config.timeout:g} s timeout"
             )
-        latest = tr.latest
-        if seen is None or (latest is not None and not latest.seen):
-            self.pbvs.reset()  # hold: the target stays; resume from rest
-            return self.result
-        if seen.frame == self.used_frame:
+        if seen is None or seen.frame == self.used_frame:
+            # No new measurement (none yet, a lost frame, or blind): no new goal. The arm
+            # goes on to the last one (in base coordinates, still where the cube is),
+            # smoothly, and comes to rest there.
             return self.result
         self.used_frame = seen.frame
         T_c = _measured(atk_pos, atk_rot, seen.T_c)
-        model = arm.model
-        limits = ServoLimits(arm.speed * model.v_max, arm.speed * model.w_max,
-                             arm.acc * model.a_max, arm.acc * model.alpha_max)  # fmt: skip
-        step = self.pbvs.step(T_c, seen.T_r, self.T_ref, limits)
-        self.T_ref = step.target
-        pose = matrix_to_pose(step.target)
-        arm.set_target(pose)
+        step = self.pbvs.step(T_c, seen.T_r)
+        goal = matrix_to_pose(step.goal)
+        arm.follow(goal, self.pbvs.rate)
         s.note_step(step, seen.t_capture)
-        self.result = [pose_to_frame(pose), step.ex, step.ey]
+        self.result = [pose_to_frame(goal), step.ex, step.ey]
         return self.result
 
 

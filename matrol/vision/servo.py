@@ -24,23 +24,18 @@ depend on T_m: a mount error only rotates the direction of each correction a lit
 is why the method needs no precise hand-eye calibration (the grasp is then off by the
 mount error itself, not by the robot's or the cell's calibration errors).
 
-The correction is applied to the reference the controller tracks, T_ref (the previous
-T_x, or the TCP on the first step):
+The law is applied in continuous time (matrol.motion.follow): each camera frame gives the
+goal D, in base coordinates, and every control tick the arm's desired pose x_d moves
+toward the latest D at the rate
 
-    T_x = T_ref (T_ref^-1 D)^{K_g}.
+    lambda = -ln(1 - K_g) f,
 
-For an arm that tracks its reference (the paper's 700 Hz loop) T_ref = T_r and this is
-Eq. 6 exactly. For a real arm lagging its reference it keeps the loop's decay at
-(1 - K_g) per frame: correcting from the lagging T_r would re-apply, every frame, the part
-of the previous correction the arm has not executed yet, and slow the loop (at K_g = 0.5
-with a 50 ms controller the slowest pole goes from 0.5 to 0.81 per frame). D uses T_r at
-capture, so the arm's motion during the frame of latency does not bias it.
-
-The step T_ref -> T_x is rate limited: its translation by v_max / f and its rotation by
-w_max / f (f the camera rate), and it grows by at most a_max / f^2 (alpha_max / f^2) per
-frame, the two scaled together so the TCP keeps a straight line. The limits are the
-program's SPEED and ACC times the robot's, so a large first correction (from the
-observation pose, tens of centimetres) moves like a MOVE would, not as a step.
+so the error decays by (1 - K_g) per camera period, as the discrete law
+T_x = T_r (T_r^-1 D)^{K_g} would make it. For a resting marker D is nearly constant (it
+changes with the camera noise and the estimate), so the reference has no 30 Hz staircase;
+the follower's speed, braking curve, acceleration and jerk limits come from the program's
+SPEED and ACC times the robot's. D uses T_r at capture, so the frame of latency does not
+bias it, and it does not depend on how far the arm lags its reference.
 
 Errors reported to the program: ex = |p_E| (m) and ey = angle(R_E) (rad), the TCP's
 remaining move as the camera saw it at capture.
@@ -54,6 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from matrol.motion.follow import servo_rate
 from matrol.motion.pose import transform_inverse
 from matrol.motion.rotations import rotation_angle, rotation_exp, rotation_log
 
@@ -81,25 +77,9 @@ def desired_marker_in_camera(grip_in_marker: Array, mount: Array) -> Array:
 
 
 @dataclass
-class ServoLimits:
-    """Per-second limits of the reference's motion (the program's SPEED/ACC applied)."""
-
-    v: float = 0.5
-    """m/s."""
-    w: float = 1.0
-    """rad/s."""
-    a: float = 1.0
-    """m/s^2."""
-    alpha: float = 2.0
-    """rad/s^2."""
-
-
-@dataclass
 class ServoStep:
-    """One application of the law."""
+    """One measurement through the law."""
 
-    target: Array
-    """T_x, the new reference (4x4, base frame)."""
     goal: Array
     """D = T_r E, where the camera says the TCP should end (4x4)."""
     ex: float
@@ -109,7 +89,8 @@ class ServoStep:
 
 
 class PBVS:
-    """Eq. 6 with a fraction gain and rate limits; one `step` per new camera measurement.
+    """Eq. 6: the goal D of each new camera measurement (`step`), and the rate lambda at
+    which the arm follows it.
 
     `gain` is K_g in (0, 1]; `T_d` the desired marker pose in the camera frame; `mount`
     the nominal camera pose in the TCP frame; `rate` the camera rate, Hz.
@@ -123,42 +104,15 @@ class PBVS:
         if not 0.0 < gain <= 1.0:
             raise ValueError(f"the servo gain K_g must be in (0, 1], got {gain}")
         self.gain = float(gain)
-        self.period = 1.0 / float(rate)
-        self._last_trans = 0.0  # the previous step's length, m and rad
-        self._last_rot = 0.0
-
-    def reset(self) -> None:
-        """A new episode: the reference starts at rest."""
-        self._last_trans = self._last_rot = 0.0
+        self.rate = servo_rate(self.gain, float(rate))
+        """lambda, 1/s (matrol.motion.follow.servo_rate)."""
 
     def correction(self, T_c: Array) -> Array:
         """E = T_m T_c T_d^-1 T_m^-1: the TCP move (TCP frame) that brings T_c to T_d."""
         return self.mount @ T_c @ self._T_d_inv @ self._mount_inv
 
-    def step(self, T_c: Array, T_r: Array, T_ref: Array, limits: ServoLimits) -> ServoStep:
-        """The new reference from a measurement T_c taken with the TCP at T_r."""
+    def step(self, T_c: Array, T_r: Array) -> ServoStep:
+        """The goal D = T_r E from a measurement T_c taken with the TCP at T_r."""
         E = self.correction(T_c)
         ex, ey = pose_errors(E)
-        goal = T_r @ E
-        # T_ref^-1 D, the reference's remaining move, in the reference's frame.
-        rel = transform_inverse(T_ref) @ goal
-        d_trans, d_rot = pose_errors(rel)
-        s = self.gain
-        trans, rot = s * d_trans, s * d_rot
-        T = self.period
-        # Speed, then growth (acceleration) of the per-frame step; one factor for both
-        # keeps the translation and the rotation in step (a straight line).
-        cap = 1.0
-        for want, vmax, amax, last in (
-            (trans, limits.v, limits.a, self._last_trans),
-            (rot, limits.w, limits.alpha, self._last_rot),
-        ):
-            allowed = min(vmax * T, last + amax * T * T)
-            if want > allowed > 0.0:
-                cap = min(cap, allowed / want)
-            elif allowed <= 0.0 and want > 0.0:
-                cap = 0.0
-        s *= cap
-        self._last_trans, self._last_rot = s * d_trans, s * d_rot
-        target = T_ref @ fraction(rel, s)
-        return ServoStep(target, goal, ex, ey)
+        return ServoStep(T_r @ E, ex, ey)

@@ -13,15 +13,7 @@ from vision_harness import MOUNT
 from matrol.motion.pose import transform_inverse as inverse
 from matrol.motion.rotations import rotation_exp, rotation_log
 from matrol.vision.builtins import ServoConfig
-from matrol.vision.servo import (
-    PBVS,
-    ServoLimits,
-    desired_marker_in_camera,
-    fraction,
-    pose_errors,
-)
-
-FAST = ServoLimits(v=1e3, w=1e3, a=1e6, alpha=1e6)  # no rate limit
+from matrol.vision.servo import PBVS, desired_marker_in_camera, fraction, pose_errors
 
 
 def _T(w, p) -> np.ndarray:
@@ -60,7 +52,8 @@ def test_fixed_point_does_not_depend_on_the_mount(w1, p1, w2, p2):
 
 
 def _world_loop(mount_true, mount_nominal, gain, frames, start_offset):
-    """An ideal arm (the TCP is the reference at each frame) with an exact camera."""
+    """The discrete law the follower's rate reproduces (matrol.motion.follow): an ideal
+    arm moving K_g of the way to each frame's goal D, with an exact camera."""
     cfg = ServoConfig()
     G = cfg.grip_in_marker()
     marker = _T([0.0, 0.0, 0.3], [-0.65, 0.1, 0.905])  # marker in the base frame
@@ -71,8 +64,8 @@ def _world_loop(mount_true, mount_nominal, gain, frames, start_offset):
     errors = []
     for _ in range(frames):
         T_c = inverse(tcp @ mount_true) @ marker
-        step = servo.step(T_c, tcp, tcp, FAST)
-        tcp = step.target
+        D = servo.step(T_c, tcp).goal
+        tcp = tcp @ fraction(inverse(tcp) @ D, gain)
         errors.append(pose_errors(inverse(goal) @ tcp))
     return np.array(errors), goal, tcp
 
@@ -97,31 +90,26 @@ def test_a_wrong_mount_still_converges_near_the_goal():
     assert p < 0.012 and o < math.radians(2.5)
 
 
-def test_rate_limit_ramps_then_caps_the_step():
-    """A 0.5 m first correction: steps grow by a T^2 per frame up to v T, and the
-    translation and rotation are scaled together (the TCP keeps a straight line)."""
-    T_d = desired_marker_in_camera(ServoConfig().grip_in_marker(), MOUNT)
-    servo = PBVS(T_d, MOUNT, 0.5, 30.0)
-    limits = ServoLimits(v=0.5, w=1.0, a=1.0, alpha=2.0)
-    E = _T([0.0, 0.4, 0.0], [0.0, 0.0, 0.5])  # the goal in the TCP frame
-    T_c = inverse(MOUNT) @ E @ MOUNT @ T_d  # what the camera sees from the start
-    assert np.allclose(servo.correction(T_c), E)
-    ref = np.eye(4)
-    steps = []
-    for _ in range(40):
-        step = servo.step(T_c, np.eye(4), ref, limits)
-        d, a = pose_errors(inverse(ref) @ step.target)
-        steps.append((d, a))
-        ref = step.target
-    T = 1.0 / 30.0
-    lengths = [d for d, _ in steps]
-    assert lengths[0] == pytest.approx(1.0 * T * T, rel=1e-6)
-    assert all(b <= a + 1.0 * T * T + 1e-12 for a, b in zip(lengths, lengths[1:], strict=False))
-    assert max(lengths) <= 0.5 * T + 1e-12
-    assert max(a for _, a in steps) <= 1.0 * T + 1e-12
-    # The goal never moved, so the steps point at it: straight line.
-    direction = ref[:3, 3] / np.linalg.norm(ref[:3, 3])
-    assert np.allclose(direction, [0.0, 0.0, 1.0], atol=1e-9)
+def test_the_goal_does_not_depend_on_where_the_tcp_is():
+    """With an exact camera and mount, every measurement gives the same goal D, the true
+    one, from wherever it is taken: the reference follows a constant for a resting cube."""
+    cfg = ServoConfig()
+    G = cfg.grip_in_marker()
+    marker = _T([0.0, 0.0, 0.3], [-0.65, 0.1, 0.905])
+    goal = marker @ G
+    servo = PBVS(desired_marker_in_camera(G, MOUNT), MOUNT, 0.5, 30.0)
+    for off in (_T([0.05, -0.1, 0.2], [0.03, -0.02, -0.05]), _T([0.0, 0.4, 0.0], [0, 0, 0.5])):
+        tcp = goal @ off
+        T_c = inverse(tcp @ MOUNT) @ marker
+        step = servo.step(T_c, tcp)
+        assert np.allclose(step.goal, goal, atol=1e-12)
+        p, o = pose_errors(off)
+        assert step.ex == pytest.approx(p) and step.ey == pytest.approx(o)
+
+
+def test_the_rate_is_the_gain_per_frame_in_continuous_time():
+    assert PBVS(np.eye(4), np.eye(4), 0.5, 30.0).rate == pytest.approx(30.0 * math.log(2.0))
+    assert PBVS(np.eye(4), np.eye(4), 0.3, 60.0).rate == pytest.approx(-60.0 * math.log(0.7))
 
 
 def test_gain_must_be_a_fraction():
