@@ -18,9 +18,17 @@ largest during APPRO 2 (at SPEED 1); "max_track_err_servo_mm" the worst |p - p_d
 the servo, p the measured TCP at the start of a tick and p_d the desired position sampled
 against it.
 
+Oscillation at the camera rate (issue 11: "no joint speed oscillates at the camera rate"),
+from the same servo ticks' measured joint speeds: "max_qd_30hz_power", the largest share
+of a joint speed's variance (its mean removed) that falls between 25 and 35 Hz (its
+periodogram), worst joint and seed; and "max_qdd_sign_changes_per_s", the most sign
+changes per second of a joint's acceleration (as above; values under QDD_DEADBAND left
+out), worst joint and seed. A 30 Hz sawtooth gives about 60 sign changes a second.
+
 Prints a line per seed, then LAST a JSON line {"seeds", "released", "success_rate",
 "max_release_err_mm", "median_release_err_mm", "max_tilt_deg", "median_sim_s",
-"realtime_factor", "max_qdd_servo_ratio", "max_track_err_servo_mm", "failures"}.
+"realtime_factor", "max_qdd_servo_ratio", "max_track_err_servo_mm", "max_qd_30hz_power",
+"max_qdd_sign_changes_per_s", "failures"}.
 
     MUJOCO_GL=egl python benchmarks/bench_listing.py [--seeds 20]
 """
@@ -39,6 +47,10 @@ SERVO_LINES = range(24, 27)
 """The listing's REPEAT / vsm_Rot / UNTIL lines (programs/visual_servo.mrl)."""
 APPRO_LINE = 48
 """Its `APPRO 2 + [0.05 0 0 0 0 0]`, at SPEED 1."""
+BAND_HZ = (25.0, 35.0)
+"""The camera rate's band, for "max_qd_30hz_power"."""
+QDD_DEADBAND = 0.1
+"""rad/s^2: joint accelerations below this are left out of the sign changes."""
 
 
 class ServoMotion:
@@ -51,6 +63,7 @@ class ServoMotion:
         self.qdd_servo = 0.0
         self.qdd_appro = 0.0
         self.track_servo = 0.0
+        self.qd_servo: list = []  # the servo ticks' joint speeds, for the oscillation
         self._prev_qd = None
         self._prev_phase = None
 
@@ -73,8 +86,29 @@ class ServoMotion:
         if phase == "servo":
             err = float(np.linalg.norm(state.tcp[:3] - state.target[:3]))
             self.track_servo = max(self.track_servo, err)
+            self.qd_servo.append(state.qd.copy())
         self._prev_phase = phase
         self._prev_qd = state.qd.copy()
+
+    def oscillation(self) -> tuple[float, float]:
+        """(the largest share of a joint speed's variance in BAND_HZ, the most sign
+        changes per second of a joint's acceleration); module docstring."""
+        import numpy as np
+
+        qd = np.array(self.qd_servo)
+        if len(qd) < 3:
+            return 0.0, 0.0
+        power = np.abs(np.fft.rfft(qd - qd.mean(axis=0), axis=0)) ** 2
+        f = np.fft.rfftfreq(len(qd), self.dt)
+        band = (f >= BAND_HZ[0]) & (f <= BAND_HZ[1])
+        total = power[1:].sum(axis=0)
+        share = float(np.max(power[band].sum(axis=0) / np.where(total > 0, total, 1.0)))
+        qdd = np.diff(qd, axis=0) / self.dt
+        changes = 0
+        for j in range(qdd.shape[1]):
+            x = qdd[np.abs(qdd[:, j]) > QDD_DEADBAND, j]
+            changes = max(changes, int(np.count_nonzero(np.diff(np.sign(x)))))
+        return share, changes / (len(qd) * self.dt)
 
     @property
     def ratio(self) -> float:
@@ -95,12 +129,14 @@ def run_seed(seed: int) -> dict:
     status = run.execute()
     wall = time.perf_counter() - wall
     release = listing_release(run.report.objects)
+    share_30hz, sign_changes = motion.oscillation()
     ok = status == "ok" and release.ok
     why = "" if ok else (run.error.message if run.error else release.why)
     return {"seed": seed, "ok": ok, "status": status, "err_m": release.err_m,
             "tilt_deg": release.tilt_deg, "sim_s": backend.time, "wall_s": wall,
             "qdd_servo": motion.qdd_servo, "qdd_appro": motion.qdd_appro,
             "qdd_ratio": motion.ratio, "track_mm": motion.track_servo * 1000,
+            "qd_30hz_power": share_30hz, "qdd_sign_changes_per_s": sign_changes,
             "why": why}  # fmt: skip
 
 
@@ -116,7 +152,8 @@ def main() -> None:
               f"err {r['err_m'] * 1000:6.1f} mm tilt {r['tilt_deg']:5.1f} deg "
               f"{r['sim_s']:5.1f} s sim {r['wall_s']:5.1f} s wall qdd servo "
               f"{r['qdd_servo']:5.1f} appro {r['qdd_appro']:4.1f} rad/s^2 (x{r['qdd_ratio']:.2f}) "
-              f"track {r['track_mm']:5.1f} mm {r['why']}")  # fmt: skip
+              f"track {r['track_mm']:5.1f} mm 30 Hz {r['qd_30hz_power']:.1e} qdd sign "
+              f"changes {r['qdd_sign_changes_per_s']:4.1f}/s {r['why']}")  # fmt: skip
     released = [r for r in results if r["ok"]]
     errs = [r["err_m"] * 1000 for r in released]
     print(json.dumps({
@@ -131,6 +168,8 @@ def main() -> None:
                                  / sum(r["wall_s"] for r in results), 2),
         "max_qdd_servo_ratio": round(max(r["qdd_ratio"] for r in results), 2),
         "max_track_err_servo_mm": round(max(r["track_mm"] for r in results), 2),
+        "max_qd_30hz_power": float(f"{max(r['qd_30hz_power'] for r in results):.2e}"),
+        "max_qdd_sign_changes_per_s": round(max(r["qdd_sign_changes_per_s"] for r in results), 1),
         "failures": {r["seed"]: r["why"] for r in results if not r["ok"]},
     }))  # fmt: skip
 
