@@ -153,7 +153,8 @@ def test_the_repl_servos_with_the_camera_and_runs_the_listing(tmp_path) -> None:
     )  # fmt: skip
     try:
         child.expect(PROMPT)
-        for line in ("FRAME 1 = [0.0, 0.0, 1.1, 0.707, 0, 0.707, 0]", "! atks('A')", "MOVE 1",
+        for line in ("GLOBAL ex ey atk_pos atk_rot",  # as the listing: defined before a sighting
+                     "FRAME 1 = [0.0, 0.0, 1.1, 0.707, 0, 0.707, 0]", "! atks('A')", "MOVE 1",
                      "! t0 = robot.time"):  # fmt: skip
             child.sendline(line)
             child.expect(PROMPT)
