@@ -165,6 +165,7 @@ class Arm:
             raise MotionError(
                 f"target {_fmt_pose(goal)} is out of reach (the closest pose found is "
                 f"{result.pos_err * 1000:.1f} mm and {math.degrees(result.ori_err):.1f} deg away)"
+                + self._mirror_hint(goal)
             )
         self._settle_until = -1.0
         self._t0 = self.backend.time
@@ -180,16 +181,41 @@ class Arm:
             path = None
             try:
                 slow = self._follow_line(line)
-            except MotionError:
+            except MotionError as exc:
                 # The straight line takes a joint past its limit from this posture: try
                 # the redundancy, a self-motion (TCP fixed) to a posture it can start from.
                 path, slow = self._redundant_start(line, q0)
                 if path is None:
-                    raise
+                    raise MotionError(str(exc) + self._mirror_hint(goal)) from None
             if slow > 1.0:  # the joints cannot follow: the same line, slower, stays in time
                 line = CartesianLine(start, goal, self.timing, self.speed / slow,
                                      self.acc / slow, self.limits)  # fmt: skip
             self._cart = line if path is None else SelfMotionThenLine(self, path, line)
+
+    def _mirror_hint(self, goal: Array) -> str:
+        """"" or a sentence naming the mirrored frame (the conjugate quaternion) when the
+        robot can reach it and do the line there: the rotation a ROS or Eigen reader meant
+        (MatRoL reads [qw qx qy qz] as Matlab's quat2dcm does). Only on a refusal."""
+        w = abs(float(goal[3]))
+        if w > 1 - 1e-9 or w < 1e-9:  # no turn, or a half turn: its own mirror
+            return ""
+        mirror = np.array(goal, dtype=float)
+        mirror[4:] = -mirror[4:]  # the pose of the frame written [qw -qx -qy -qz]
+        if not self.model.ik(mirror, q0=self.backend.q).ok:
+            return ""
+        if self.interpolation != "joint":
+            q0 = self.backend.q.copy()
+            line = CartesianLine(self.here(), mirror, self.timing, self.speed, self.acc,
+                                 self.limits)  # fmt: skip
+            if self._check_line(line, q0)[1] is not None and (
+                self._redundant_start(line, q0)[0] is None
+            ):
+                return ""
+        return (
+            f"; the mirrored frame {_fmt_pose(mirror)} would work: MatRoL reads [qw qx qy qz] "
+            "as Matlab's quat2dcm does, the mirror image of ROS and Eigen; the rotation they "
+            "mean is the conjugate [qw -qx -qy -qz]"
+        )
 
     def _follow_line(self, line: CartesianLine) -> float:
         """How many times too fast for the joint speed limits `line` is at its peak.
@@ -487,7 +513,7 @@ class Arm:
 
 def _fmt_pose(pose: Array) -> str:
     """A pose as the program writes it: the frame [x y z qw qx qy qz]."""
-    return "[" + " ".join(f"{v:.3f}" for v in pose_to_frame(pose)) + "]"
+    return "[" + " ".join(f"{v + 0.0:.3f}" for v in pose_to_frame(pose).tolist()) + "]"
 
 
 def self_motion_walk(model, controller: TaskController, q0: Array, sign: float) -> list[Array]:
