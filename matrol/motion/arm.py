@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from matrol.motion.controller import TaskController
-from matrol.motion.follow import Follower
+from matrol.motion.follow import JOINT_CHECK_TICKS, Follower
 from matrol.motion.pose import as_pose, pose_to_frame
 from matrol.motion.rotations import matrix_to_quat, quat_angle, quat_to_matrix, rotation_log
 from matrol.motion.timing import TimingLaw, make_timing
@@ -309,14 +309,18 @@ class Arm:
     def follow(self, pose: Array, rate: float) -> None:
         """Make `pose` the goal of a smooth online motion (a servo's goal, updated each
         camera frame): x_d moves toward it at `rate` (lambda, 1/s) within SPEED and ACC
-        (matrol.motion.follow), starting from the current x_d, xd_d.
-        No settling: the arm is not busy while it follows."""
+        (matrol.motion.follow), starting from the current x_d, xd_d, and slower where the
+        joints would need more than JOINT_SPEED_FRACTION of their speed limits (and
+        JOINT_ACC_FRACTION of ACC's joint accelerations). No settling: the arm is not busy
+        while it follows."""
         f, m = self._follower, self.model
         if not self._following:
             self._cart = self._joint = None
             self._settle_until = -1.0
             f.start(self.backend.time, self.x_d, self.xd_d)
             self._following = True
+            self._follow_ticks = 0
+            self._follow_twist = np.zeros(6)
         f.set_limits(self.speed * m.v_max, self.speed * m.w_max, self.acc * m.a_max,
                      self.acc * m.alpha_max)  # fmt: skip
         f.set_rate(rate)
@@ -427,6 +431,15 @@ class Arm:
                     self.xd_d[:] = 0.0
                     self._settle_until = now + SETTLE_TIMEOUT_S
             elif self._following:
+                self._follow_ticks += 1
+                if self._follow_ticks % JOINT_CHECK_TICKS == 0:
+                    # The joint load of the move toward the goal at the speed limits (the
+                    # model is at the last tick's q; acceleration scales as speed does).
+                    f, twist = self._follower, self._follow_twist
+                    if f.toward_goal(twist):
+                        rates = self.controller.joint_rates(self.model.jacobian, twist)
+                        load = float(np.max(np.abs(rates) / self.model.qd_max))
+                        f.joint_load(load, load / self.speed)
                 self._follower.sample(now, self.x_d, self.xd_d)
             f_d = self.f_d if self.force_on else None
             qd = self.controller.compute(q, self.x_d, self.xd_d, backend.wrench, f_d)

@@ -71,6 +71,20 @@ BRAKE_FRACTION = 0.7
 to the limit absorbs a goal that jumps nearer while braking; at 0.9 such jumps braked at
 the limit in translation and rotation at once (peak joint acceleration 1.77 times APPRO
 2's on the listing, 1.16 at 0.7, for 0.04 s more from FRAME 1)."""
+JOINT_SPEED_FRACTION = 0.9
+"""Arm.follow keeps the joint speeds the move toward the goal needs under this fraction of
+their limits, as a MOVE does (matrol.motion.arm.JOINT_SPEED_MARGIN): near a singularity a
+TCP speed within SPEED can need more than a joint has, and the controller's speed clamp
+then slows every joint by one factor, a step the TCP cannot track (44 mm behind its
+reference on seed 8 of the listing)."""
+JOINT_ACC_FRACTION = 1.2
+"""... and the joint accelerations under this fraction of ACC times the arm's joint
+acceleration limits (Arm.qdd_max): the joint acceleration a Cartesian one needs grows as
+the joint speed per unit TCP speed does. Seed 11 of the listing braked near the goal with
+5.6 times APPRO 2's peak joint acceleration with the speed capped alone, 1.15 with both
+(1.2 is 0.6 of the joint speed share at the listing's SPEED 0.5)."""
+JOINT_CHECK_TICKS = 10
+"""Arm.follow measures those joint loads every this many ticks (one solve)."""
 LAMBDA_MAX = 100.0
 """1/s: K_g = 1 (the whole correction in one frame) would make lambda infinite; this caps
 it (k_v dt = 0.4 at 1 kHz, well inside the explicit integration's stability)."""
@@ -91,6 +105,8 @@ class Follower:
 
     def __init__(self, rate: float = servo_rate(0.5, 30.0)) -> None:
         self.v, self.w, self.a, self.alpha = 0.5, 1.0, 1.0, 2.0
+        self._sigma = 1.0  # the speed limits' share the joints allow (joint_load)
+        self._sigma_a = 1.0  # the acceleration limits' share
         self.rate = 0.0
         self.k_v = 0.0
         self.set_rate(rate)
@@ -123,6 +139,7 @@ class Follower:
         self._p, self._q = p, q
         self._gp, self._gq = list(p), list(q)
         self._v = [float(x) for x in twist[:6]]
+        self._sigma = self._sigma_a = 1.0
         self._t = float(t)
         self.active = True
 
@@ -130,6 +147,30 @@ class Follower:
         """The goal D from now on."""
         self._gp = [float(pose[0]), float(pose[1]), float(pose[2])]
         self._gq = _unit([float(pose[3]), float(pose[4]), float(pose[5]), float(pose[6])])
+
+    def toward_goal(self, out: Array) -> bool:
+        """The twist [v; omega] toward the goal at the speed limits (the group that binds at
+        its limit, the other in proportion), into out (6,); False, and zeros, at the goal."""
+        p, q, gp, gq = self._p, self._q, self._gp, self._gq
+        e = _rotvec(gq[0], gq[1], gq[2], gq[3], q[0], -q[1], -q[2], -q[3])
+        ex, ey, ez = gp[0] - p[0], gp[1] - p[1], gp[2] - p[2]
+        k = max(math.sqrt(ex * ex + ey * ey + ez * ez) / self.v,
+                math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]) / self.w)  # fmt: skip
+        if k <= 0.0:
+            out[:] = 0.0
+            return False
+        out[0], out[1], out[2] = ex / k, ey / k, ez / k
+        out[3], out[4], out[5] = e[0] / k, e[1] / k, e[2] / k
+        return True
+
+    def joint_load(self, speed: float, acc: float) -> None:
+        """Moving toward the goal at the speed limits needs `speed` times the most loaded
+        joint's speed limit; accelerating at the acceleration limits, `acc` times its
+        acceleration limit (both as ACC and SPEED scale them). From now on the speed
+        limits are scaled by min(1, JOINT_SPEED_FRACTION / speed) and the acceleration
+        limits by min(1, JOINT_ACC_FRACTION / acc); the filter slows down within them."""
+        self._sigma = 1.0 if speed <= 0.0 else min(1.0, JOINT_SPEED_FRACTION / speed)
+        self._sigma_a = 1.0 if acc <= 0.0 else min(1.0, JOINT_ACC_FRACTION / acc)
 
     # --- the tick ------------------------------------------------------------------------
 
@@ -165,28 +206,18 @@ class Follower:
         # The error e: position, and the rotation vector of q_D q^-1 (w >= 0).
         gp, gq = self._gp, self._gq
         ex, ey, ez = gp[0] - p[0], gp[1] - p[1], gp[2] - p[2]
-        bw, bx, by, bz = q[0], -q[1], -q[2], -q[3]
-        aw, ax, ay, az = gq
-        rw = aw * bw - ax * bx - ay * by - az * bz
-        rx = aw * bx + ax * bw + ay * bz - az * by
-        ry = aw * by - ax * bz + ay * bw + az * bx
-        rz = aw * bz + ax * by - ay * bx + az * bw
-        if rw < 0.0:
-            rw, rx, ry, rz = -rw, -rx, -ry, -rz
-        sn = math.sqrt(rx * rx + ry * ry + rz * rz)
-        if sn > 0.0:
-            k = 2.0 * math.atan2(sn, rw) / sn
-            rx, ry, rz = k * rx, k * ry, k * rz
+        rx, ry, rz = _rotvec(gq[0], gq[1], gq[2], gq[3], q[0], -q[1], -q[2], -q[3])
         ep = math.sqrt(ex * ex + ey * ey + ez * ez)
         er = math.sqrt(rx * rx + ry * ry + rz * rz)
         # v_cmd = s lambda e, s the one factor that keeps both groups under their speed
         # limit and braking curve.
-        lam = self.rate
+        lam, sigma = self.rate, self._sigma
+        a_lim, alpha_lim = self._sigma_a * self.a, self._sigma_a * self.alpha
         s = 1.0
         if ep > 0.0:
-            s = min(s, _allowed(ep, lam, self.v, BRAKE_FRACTION * self.a) / (lam * ep))
+            s = min(s, _allowed(ep, lam, sigma * self.v, BRAKE_FRACTION * a_lim) / (lam * ep))
         if er > 0.0:
-            s = min(s, _allowed(er, lam, self.w, BRAKE_FRACTION * self.alpha) / (lam * er))
+            s = min(s, _allowed(er, lam, sigma * self.w, BRAKE_FRACTION * alpha_lim) / (lam * er))
         c = s * lam
         kv = self.k_v
         # a_want = k_v (v_cmd - v_d), within the acceleration limits (one factor).
@@ -196,7 +227,7 @@ class Follower:
         a3 = kv * (c * rx - v[3])
         a4 = kv * (c * ry - v[4])
         a5 = kv * (c * rz - v[5])
-        f = _scale(a0, a1, a2, self.a, _scale(a3, a4, a5, self.alpha, 1.0))
+        f = _scale(a0, a1, a2, a_lim, _scale(a3, a4, a5, alpha_lim, 1.0))
         f *= h
         v[0] += a0 * f
         v[1] += a1 * f
@@ -210,6 +241,22 @@ class Follower:
         f = _scale(v[3], v[4], v[5], self.w, 1.0)
         if f < 1.0:
             v[3], v[4], v[5] = v[3] * f, v[4] * f, v[5] * f
+
+
+def _rotvec(aw: float, ax: float, ay: float, az: float, bw: float, bx: float, by: float,
+            bz: float) -> tuple[float, float, float]:  # fmt: skip
+    """The rotation vector of the quaternion product a b (w >= 0)."""
+    rw = aw * bw - ax * bx - ay * by - az * bz
+    rx = aw * bx + ax * bw + ay * bz - az * by
+    ry = aw * by - ax * bz + ay * bw + az * bx
+    rz = aw * bz + ax * by - ay * bx + az * bw
+    if rw < 0.0:
+        rw, rx, ry, rz = -rw, -rx, -ry, -rz
+    sn = math.sqrt(rx * rx + ry * ry + rz * rz)
+    if sn > 0.0:
+        k = 2.0 * math.atan2(sn, rw) / sn
+        return k * rx, k * ry, k * rz
+    return rx, ry, rz
 
 
 def _allowed(e: float, lam: float, v_lim: float, a_b: float) -> float:

@@ -8,7 +8,14 @@ import math
 import numpy as np
 import pytest
 
-from matrol.motion.follow import BRAKE_FRACTION, LAMBDA_MAX, Follower, servo_rate
+from matrol.motion.follow import (
+    BRAKE_FRACTION,
+    JOINT_ACC_FRACTION,
+    JOINT_SPEED_FRACTION,
+    LAMBDA_MAX,
+    Follower,
+    servo_rate,
+)
 from matrol.motion.rotations import (
     matrix_to_quat,
     quat_angle,
@@ -197,3 +204,33 @@ def test_feed_forward_is_the_forward_difference_of_the_pose():
         q_rel = quat_mul(xs[i + 1, 3:], xs[i, 3:] * [1, -1, -1, -1])
         w_fd = rotation_log(quat_to_matrix(q_rel)) / DT
         assert np.linalg.norm(w_fd - vs[i, 3:]) < 1e-7
+
+
+def test_joint_load_scales_the_speed_and_acceleration_limits():
+    """Told that moving toward the goal at the speed limits needs twice the most loaded
+    joint's speed limit (and three times its acceleration limit), the follower slows to
+    JOINT_SPEED_FRACTION / 2 of its speed limit, decelerating within JOINT_ACC_FRACTION / 3
+    of ACC, and keeps its direction; unloaded, it goes back to full speed."""
+    f = _follower()
+    goal = _pose([5.3, 0.0, 1.0], [0.0, 0.0, 0.0])  # 5 m along x: cruising at V
+    x, xd = np.zeros(7), np.zeros(6)
+    f.set_goal(goal)
+    for i in range(800):
+        f.sample(i * DT, x, xd)
+    assert xd[0] == pytest.approx(V)
+    twist = np.zeros(6)
+    assert f.toward_goal(twist)
+    assert twist == pytest.approx([V, 0, 0, 0, 0, 0])
+    f.joint_load(2.0, 3.0)
+    vs = []
+    for i in range(800, 3000):
+        f.sample(i * DT, x, xd)
+        vs.append(xd.copy())
+    vs = np.array(vs)
+    assert vs[-1, 0] == pytest.approx(JOINT_SPEED_FRACTION * V / 2.0, rel=1e-2)
+    assert np.abs(np.diff(vs[:, 0])).max() <= JOINT_ACC_FRACTION / 3.0 * A * DT * (1 + 1e-6)
+    assert np.abs(vs[:, 1:]).max() < 1e-12
+    f.joint_load(0.0, 0.0)
+    for i in range(3000, 3800):
+        f.sample(i * DT, x, xd)
+    assert xd[0] == pytest.approx(V)

@@ -19,12 +19,14 @@ ONE_DEG = math.radians(1.0)
 
 @pytest.mark.parametrize("x, y, yaw", [(-0.62, 0.1, 0.4), (-0.69, -0.2, -0.6)])
 def test_servo_reaches_the_grasp_approach_pose(x, y, yaw):
-    run, session = synthetic_run(SERVO_ONLY.format(duration=2.5), cube_pose(x, y, yaw))
+    # 3.5 s: near (-0.69, -0.2) the arm is close to a singularity, and the follower slows
+    # there to keep the joints within their limits (2.7 s to 5 mm / 6 deg; docs/vision.md).
+    run, session = synthetic_run(SERVO_ONLY.format(duration=3.5), cube_pose(x, y, yaw))
     assert run.execute() == "ok", run.error
     [ep] = session.report()
     assert ep["pattern"] == "A"
     assert ep["t_5mm_6deg"] is not None and ep["t_1mm_1deg"] is not None
-    assert ep["t_5mm_6deg"] <= ep["t_1mm_1deg"] < 2.5
+    assert ep["t_5mm_6deg"] <= ep["t_1mm_1deg"] < 3.5
     assert ep["final_pos_err_m"] < 5e-4
     assert ep["final_ori_err_rad"] < 0.5 * ONE_DEG
     ns = run.namespace
