@@ -193,7 +193,7 @@ class Arm:
             self._cart = line if path is None else SelfMotionThenLine(self, path, line)
 
     def _mirror_hint(self, goal: Array) -> str:
-        """"" or a sentence naming the mirrored frame (the conjugate quaternion) when the
+        """ "" or a sentence naming the mirrored frame (the conjugate quaternion) when the
         robot can reach it and do the line there: the rotation a ROS or Eigen reader meant
         (MatRoL reads [qw qx qy qz] as Matlab's quat2dcm does). Only on a refusal."""
         w = abs(float(goal[3]))

@@ -96,11 +96,17 @@ def test_a_half_second_occlusion_mid_servo_is_held_through(servo_start: float) -
     assert 14 <= camera["occluded"] <= 16  # 0.5 s of a 30 Hz camera
     (episode,) = session.report.servo
     assert episode["t_end"] > t1  # the servo went on after the marker came back
-    # Held while blind: no correction between the last frame before the window
-    # (delivered one frame period after it) and the first one after it.
+    # Held while blind: no new goal between the last frame before the window (delivered
+    # one frame period after it) and the first one after it. The reference goes on to
+    # the last goal (matrol.motion.follow), on one straight line, without a velocity step.
     held = [x for t, x in targets if t0 + 1.5 / 30 <= t <= t1]
     assert len(held) > 400
-    assert np.abs(np.array(held) - held[0]).max() < 1e-12
+    path = np.array(held)[:, :3]
+    line = (path[-1] - path[0]) / np.linalg.norm(path[-1] - path[0])
+    assert np.linalg.norm(np.cross(path - path[0], line), axis=1).max() < 2e-4
+    v = np.diff(np.array([x[:3] for _, x in targets]), axis=0) / session.backend.dt
+    acc = np.linalg.norm(np.diff(v, axis=0), axis=1) / session.backend.dt
+    assert acc.max() <= 1.0 + 1e-6  # ACC 0.5: 1 m/s^2
     # ... and resumed: the target moves again once frames see the marker.
     after = [x for t, x in targets if t > t1 + 2.5 / 30]
     assert after and np.abs(np.array(after) - held[0]).max() > 1e-6
