@@ -212,9 +212,9 @@ class Arm:
             ):
                 return ""
         return (
-            f"; the mirrored frame {_fmt_pose(mirror)} would work: MatRoL reads [qw qx qy qz] "
-            "as Matlab's quat2dcm does, the mirror image of ROS and Eigen; the rotation they "
-            "mean is the conjugate [qw -qx -qy -qz]"
+            "; if the quaternion was written as ROS or Eigen write one, the frame meant is "
+            f"{_fmt_pose(mirror)}, and that one works (MatRoL reads [qw qx qy qz] as Matlab's "
+            "quat2dcm does, the mirror image: their rotation is the conjugate [qw -qx -qy -qz])"
         )
 
     def _follow_line(self, line: CartesianLine) -> float:

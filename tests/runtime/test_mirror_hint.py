@@ -13,7 +13,10 @@ def test_a_refused_line_names_the_mirrored_frame_that_would_work():
     message = run.error.message
     assert (run.error.span.line, run.error.span.col) == (2, 1)
     assert "takes joint W1 past its limit" in message
-    assert "the mirrored frame [0.500 0.000 0.800 0.707 0.000 -0.707 0.000] would work" in message
+    assert (
+        "if the quaternion was written as ROS or Eigen write one, the frame meant is "
+        "[0.500 0.000 0.800 0.707 0.000 -0.707 0.000], and that one works" in message
+    )
     assert "quat2dcm" in message
     ok = session("FRAME 1 = [0.5 0 0.8 0.707 0 -0.707 0]\nMOVE 1\n", "mirror.mrl")
     assert ok.execute() == "ok"  # and it does
@@ -22,4 +25,4 @@ def test_a_refused_line_names_the_mirrored_frame_that_would_work():
 def test_no_mirror_is_offered_when_it_would_not_work_either():
     run = session("FRAME 1 = [3 0 0.8 0.707 0 0.707 0]\nMOVE 1\n", "far.mrl")
     assert run.execute() == "error"
-    assert "out of reach" in run.error.message and "mirrored" not in run.error.message
+    assert "out of reach" in run.error.message and "ROS" not in run.error.message
