@@ -299,3 +299,23 @@ def test_the_continuation_prompt_and_the_status_line(tmp_path) -> None:
         child.expect(PROMPT)
     finally:
         child.close(force=True)
+
+
+def test_bare_expressions_answer_at_the_prompt(repl) -> None:
+    """Typed at the prompt: the values show as MatRoL writes them, and calling or
+    indexing what cannot be is an error at the input, the session going on."""
+    repl.sendline("x = [1 2 3]")
+    repl.expect(PROMPT)
+    done = r"\x1b\[\?2004l"  # the prompt lets go of the line: what follows is the answer
+    frame = r"\[(-?[0-9.]+ ){6}-?[0-9.]+\]\r\n"
+    for typed, shown in (("x", r"\[1 2 3\]\r\n"), ("x(2)", r"2\r\n"), ("HERE", frame),
+                         ("robot.tcp", frame)):  # fmt: skip
+        repl.sendline(typed)
+        repl.expect(done + shown)
+        repl.expect(PROMPT)
+    repl.sendline("robot(1)")
+    repl.expect(r"<repl \d+>:1:1: error\[R001\]: a RobotView can be neither called nor indexed")
+    repl.expect(PROMPT)
+    repl.sendline("! print('on', int(x[2]))")  # Python indexing in an escape
+    repl.expect("on 3")
+    repl.expect(PROMPT)
