@@ -10,8 +10,19 @@ self-motion off (arm.SELF_MOTION = False, the former check) and once with it on.
 line it rescues is then run on the kinematic backend, to check that it arrives (within
 1 mm and 0.5 deg, no joint past a limit).
 
+Then the frames people write: 200 pairs of frames (seeded) whose positions lie on a 10 cm
+grid within reach and whose orientations are one of the 24 quarter-turn tool
+orientations (tool z along an axis, quaternion components 0, +-0.5, +-0.707, 1), the arm
+starting at the IK of the first from home. A line between two of them is often a half
+turn (tool up to down, -x to +x), which has two arcs as short (trajectory.CartesianLine's
+other_way); the plan check tries the second before it refuses (arm.HALF_TURN_OTHER_ARC).
+Counted three ways: plain lines only, with the self-motion, and with the self-motion
+and the other arc; every line the last rescues is run to check it arrives.
+
 Usage: python benchmarks/bench_plan.py [--pairs N] [--seed S]
-Last line: {"pairs", "refused_before", "refused_after", "rescued_run_ok", "plan_ms_median"}.
+Last line: {"pairs", "refused_before", "refused_after", "rescued_run_ok", "plan_ms_median",
+"written_pairs", "written_refused_plain", "written_refused_self_motion",
+"written_refused_after", "written_half_turns", "written_rescued_run_ok"}.
 """
 
 from __future__ import annotations
@@ -30,8 +41,11 @@ from matrol.robots.kinematic import KinematicBackend
 from matrol.robots.model import RobotModel
 
 
-def plan(model: RobotModel, q_a, goal, self_motion: bool) -> tuple[Arm | None, str]:
+def plan(
+    model: RobotModel, q_a, goal, self_motion: bool, other_arc: bool = True
+) -> tuple[Arm | None, str]:
     arm_module.SELF_MOTION = self_motion
+    arm_module.HALF_TURN_OTHER_ARC = other_arc
     try:
         backend = KinematicBackend(model, q0=q_a)
         arm = Arm(backend)
@@ -41,7 +55,7 @@ def plan(model: RobotModel, q_a, goal, self_motion: bool) -> tuple[Arm | None, s
             return None, str(exc)
         return arm, ""
     finally:
-        arm_module.SELF_MOTION = True
+        arm_module.SELF_MOTION = arm_module.HALF_TURN_OTHER_ARC = True
 
 
 def arrives(arm: Arm, goal) -> bool:
@@ -56,6 +70,60 @@ def arrives(arm: Arm, goal) -> bool:
         and dp < 1e-3
         and angle < math.radians(0.5)
     )
+
+
+def quarter_turn_frames() -> list[np.ndarray]:
+    """The 24 orientations whose tool axes lie along the base axes, as unit quaternions
+    [qw qx qy qz] written the way people write them (components 0, +-0.5, +-0.707, 1)."""
+    from matrol.motion.rotations import matrix_to_quat
+
+    out = []
+    axes = np.eye(3)
+    for i in range(3):
+        for j in range(3):
+            if i == j:
+                continue
+            for si in (1.0, -1.0):
+                for sj in (1.0, -1.0):
+                    x, y = si * axes[i], sj * axes[j]
+                    R = np.column_stack((x, y, np.cross(x, y)))
+                    q = np.round(matrix_to_quat(R), 3)
+                    out.append(q if q[0] >= 0 else -q)
+    return out
+
+
+def written_pairs(model: RobotModel, rng, pairs: int) -> dict:
+    """The second part: lines between frames as people write them (module docstring)."""
+    from matrol.motion.rotations import quat_angle
+
+    quats = quarter_turn_frames()
+    grid = [(x, y, z) for x in np.arange(-0.6, 0.61, 0.1) for y in np.arange(-0.6, 0.61, 0.1)
+            for z in np.arange(0.3, 1.31, 0.1)]  # fmt: skip
+    counts = dict.fromkeys(("plain", "self_motion", "after", "half_turns", "run_ok"), 0)
+    done = 0
+    while done < pairs:
+        a, b = (np.concatenate((grid[rng.integers(len(grid))], quats[rng.integers(24)]))
+                for _ in range(2))  # fmt: skip
+        a[3:] /= np.linalg.norm(a[3:])
+        b[3:] /= np.linalg.norm(b[3:])
+        start = model.ik(a)
+        if not start.ok or not model.ik(b, q0=start.q).ok:
+            continue  # out of reach, not a line the check refuses
+        done += 1
+        half = quat_angle(a[3:], b[3:]) > math.pi - 1e-2
+        counts["half_turns"] += half
+        if plan(model, start.q, b, self_motion=False, other_arc=False)[0] is not None:
+            continue
+        counts["plain"] += 1
+        if plan(model, start.q, b, self_motion=True, other_arc=False)[0] is None:
+            counts["self_motion"] += 1
+        arm, why = plan(model, start.q, b, self_motion=True, other_arc=True)
+        if arm is None:
+            counts["after"] += 1
+            print(f"written pair {done}: still refused{' (half turn)' if half else ''}: {why[:90]}")
+        else:
+            counts["run_ok"] += arrives(arm, b)
+    return counts
 
 
 def main() -> None:
@@ -87,6 +155,7 @@ def main() -> None:
             ok = arrives(arm, goal)
             rescued_ok += ok
             print(f"pair {k}: rescued by a self-motion, {'arrives' if ok else 'DOES NOT ARRIVE'}")
+    written = written_pairs(model, rng, args.pairs)
     figures = {
         "pairs": args.pairs,
         "refused_before": before,
@@ -94,6 +163,12 @@ def main() -> None:
         "rescued_run_ok": rescued_ok,
         "ik_missed": unreachable,
         "plan_ms_median": round(float(np.median(plan_ms)), 1) if plan_ms else None,
+        "written_pairs": args.pairs,
+        "written_refused_plain": written["plain"],
+        "written_refused_self_motion": written["self_motion"],
+        "written_refused_after": written["after"],
+        "written_half_turns": written["half_turns"],
+        "written_rescued_run_ok": written["run_ok"],
     }
     print(json.dumps(figures))
 

@@ -53,6 +53,9 @@ PATH_SAMPLES = 8
 SELF_MOTION = True
 """Whether a straight line refused for a joint limit may first move the arm through its
 self-motion (the TCP fixed) to a posture it can start from (benchmarks/bench_plan.py)."""
+HALF_TURN_OTHER_ARC = True
+"""Whether a straight line through a half turn refused one way round may turn the other
+(trajectory.CartesianLine's other_way, as short; benchmarks/bench_plan.py)."""
 SELF_MOTION_STEP = 0.05
 """rad (joint-space norm) between the postures tried along the self-motion."""
 SELF_MOTION_REACH = 4.0
@@ -186,21 +189,35 @@ class Arm:
             self.x_d[:] = goal
         else:
             self._joint = None
-            line = CartesianLine(start, goal, self.timing, self.speed, self.acc, self.limits)
-            q0 = self.backend.q.copy()
-            path = None
-            try:
-                slow = self._follow_line(line)
-            except MotionError as exc:
-                # The straight line takes a joint past its limit from this posture: try
-                # the redundancy, a self-motion (TCP fixed) to a posture it can start from.
-                path, slow = self._redundant_start(line, q0)
-                if path is None:
-                    raise MotionError(str(exc) + self._mirror_hint(goal)) from None
+            line, path, slow = self._plan_line(start, goal)
             if slow > 1.0:  # the joints cannot follow: the same line, slower, stays in time
                 line = CartesianLine(start, goal, self.timing, self.speed / slow,
-                                     self.acc / slow, self.limits)  # fmt: skip
+                                     self.acc / slow, self.limits, line.other_way)  # fmt: skip
             self._cart = line if path is None else SelfMotionThenLine(self, path, line)
+
+    def _plan_line(self, start: Array, goal: Array) -> tuple[CartesianLine, Array | None, float]:
+        """The straight line from start to goal as the arm can follow it: (line, the
+        self-motion path to take first or None, the line's slow-down factor). Tried in
+        turn: the line from this posture; for a half turn, its other arc (as short); then
+        each of them after a self-motion (the redundancy, TCP fixed) to a posture it can
+        start from. MotionError, with the first refusal's reason, if none keeps the
+        joints inside their limits."""
+        lines = [CartesianLine(start, goal, self.timing, self.speed, self.acc, self.limits)]
+        if lines[0].half_turn and HALF_TURN_OTHER_ARC:
+            lines.append(CartesianLine(start, goal, self.timing, self.speed, self.acc,
+                                       self.limits, other_way=True))  # fmt: skip
+        q0 = self.backend.q.copy()
+        refusal = None
+        for line in lines:
+            try:
+                return line, None, self._follow_line(line)
+            except MotionError as exc:
+                refusal = refusal or exc
+        for line in lines:
+            path, slow = self._redundant_start(line, q0)
+            if path is not None:
+                return line, path, slow
+        raise MotionError(str(refusal) + self._mirror_hint(goal)) from None
 
     def _mirror_hint(self, goal: Array) -> str:
         """ "" or a sentence naming the mirrored frame (the conjugate quaternion) when the
@@ -244,8 +261,13 @@ class Arm:
                 f"the straight line to {_fmt_pose(line.goal)} takes joint "
                 f"{model.joint_names[j]} past its limit ({math.degrees(qj):.1f} deg needed "
                 f"{100 * frac:.0f}% of the way, the limit is "
-                f"{math.degrees(model.q_min[j] if qj < 0 else model.q_max[j]):.1f}, and no "
-                "self-motion of the arm avoids it); TRAJECTORY JOINT gets there, or MOVE "
+                f"{math.degrees(model.q_min[j] if qj < 0 else model.q_max[j]):.1f}, and "
+                + (
+                    "neither way round the half turn nor "
+                    if line.half_turn and HALF_TURN_OTHER_ARC
+                    else "no "
+                )
+                + "self-motion of the arm avoids it); TRAJECTORY JOINT gets there, or MOVE "
                 "through a frame in between"
             )
         return slow

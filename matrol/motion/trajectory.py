@@ -118,10 +118,21 @@ def _line_state(
     xd_d[:] = (a_dot * dx, a_dot * dy, a_dot * dz, angle_dot * ux, angle_dot * uy, angle_dot * uz)
 
 
-class CartesianLine:
-    """MOVE: straight line in position, shortest-arc slerp in orientation, one s(t)."""
+HALF_TURN_TOL_RAD = math.radians(0.5)
+"""A turn this near half a turn has two arcs of (nearly) the same length, one each way
+about its axis; `CartesianLine(..., other_way=True)` takes the second."""
 
-    __slots__ = ("start", "goal", "timing", "duration", "_p0", "_dp", "_q0", "_u", "_theta")
+
+class CartesianLine:
+    """MOVE: straight line in position, shortest-arc slerp in orientation, one s(t).
+
+    A half turn (tool up to tool down, tool along -x to +x, as frames written with 0.707
+    are) has two shortest arcs: about u by pi and about -u by pi. other_way takes the
+    arc about -u (2 pi - theta), allowed within HALF_TURN_TOL_RAD of a half turn only,
+    where it is as short as the first."""
+
+    __slots__ = ("start", "goal", "timing", "duration", "half_turn", "other_way", "_p0", "_dp",
+                 "_q0", "_u", "_theta")  # fmt: skip
 
     def __init__(
         self,
@@ -131,6 +142,7 @@ class CartesianLine:
         speed_frac: float,
         acc_frac: float,
         limits: CartesianLimits,
+        other_way: bool = False,
     ) -> None:
         _check_fractions(speed_frac, acc_frac)
         self.start = as_pose(start)
@@ -139,6 +151,13 @@ class CartesianLine:
         self._dp = tuple((self.goal[:3] - self.start[:3]).tolist())
         self._q0 = tuple(self.start[3:].tolist())
         axis, self._theta = quat_to_axis_angle(quat_mul(self.goal[3:], quat_conj(self.start[3:])))
+        self.half_turn = is_half_turn(self._theta)
+        self.other_way = other_way
+        if other_way:
+            if not self.half_turn:
+                turn = math.degrees(self._theta)
+                raise ValueError(f"a turn of {turn:.1f} deg has one shortest arc")
+            axis, self._theta = -axis, 2.0 * math.pi - self._theta
         self._u = tuple(axis.tolist())
         axes = (
             (math.hypot(*self._dp), limits.v_max, limits.a_max, limits.j_max),
@@ -153,6 +172,11 @@ class CartesianLine:
         s, sd, _ = self.timing.sample(t)
         theta = self._theta
         _line_state(x_d, xd_d, self._p0, self._dp, self._q0, self._u, s, sd, s * theta, sd * theta)
+
+
+def is_half_turn(theta: float) -> bool:
+    """Whether a turn of theta (rad, in [0, pi]) has two arcs as short (HALF_TURN_TOL_RAD)."""
+    return theta > math.pi - HALF_TURN_TOL_RAD
 
 
 class JointLine:
