@@ -24,7 +24,7 @@ the direct loop (cam): what the engine costs a run (a worker's start and imports
 pickling, pipes); overhead_cpu_ratio the same in CPU seconds (this process and its
 exited children, the local workers), which other load inflates less than wall time.
 A worker's start is paid once per worker, whatever the batch's size: worker_start_s is
-its wall time alone (a batch of one task that imports what a run needs), and
+its wall time alone (a batch of one task, WARM_UP, that pays what a first run pays), and
 overhead_ratio_after_start the overhead without it, what a run costs in a long batch.
 The _nocam keys are the same for nocam. Goals: speedup >= 1.8 on 2 cores, overhead <= 10%.
 "load_avg" is the 1-minute load at the start and the end: a ratio is only as good as
@@ -76,14 +76,17 @@ def specs(runs: int) -> dict[str, list]:
     return out
 
 
-def warm_up(_task) -> str:
-    """A task that imports what a run needs and runs nothing: its batch's wall time is a
-    worker's start (a new interpreter, matrol, numpy, pinocchio, MuJoCo, OpenCV)."""
-    import matrol.robots.mujoco_backend
-    import matrol.session.build
-    import matrol.vision.session  # noqa: F401
+WARM_UP = "DELAY 0.001\n! atks('A')\n"
+"""A run of next to nothing that still pays what a worker's first run pays once: the
+imports (MuJoCo, pinocchio, OpenCV), the model's and the scene's load, the renderer's
+start and one wrist-camera frame."""
 
-    return "warm"
+
+def warm_up(spec) -> str:
+    """WARM_UP run as `spec` (the listing's) says: its batch's wall time is a worker's start."""
+    from matrol.batch.rows import run_outcome
+
+    return run_outcome(dataclasses.replace(spec, source=WARM_UP))["status"]
 
 
 def _cpu() -> float:
@@ -130,7 +133,7 @@ def main() -> None:
     starts = []
     for _ in range(args.rounds):
         start = time.perf_counter()
-        list(run_tasks(warm_up, [None], jobs=1))
+        list(run_tasks(warm_up, [specs(1)["cam"][0]], jobs=1))
         starts.append(time.perf_counter() - start)
     worker_start = min(starts)
     print(f"a worker's start: {worker_start:.2f} s (best of {args.rounds})", flush=True)
