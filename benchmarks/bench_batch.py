@@ -27,6 +27,9 @@ A worker's start is paid once per worker, whatever the batch's size: worker_star
 its wall time alone (a batch of one task, WARM_UP, that pays what a first run pays), and
 overhead_ratio_after_start the overhead without it, what a run costs in a long batch.
 The _nocam keys are the same for nocam. Goals: speedup >= 1.8 on 2 cores, overhead <= 10%.
+The yardstick, machine_speedup_2_nocam, is what this machine gives two plain processes
+over one on the nocam runs, without the engine (machine_speedup): the most the engine
+could reach here, measured in the same run.
 "load_avg" is the 1-minute load at the start and the end: a ratio is only as good as
 the load allowed.
 
@@ -36,8 +39,8 @@ Prints a line per configuration and round, then LAST a JSON line {"runs",
 "speedup_2_workers", "dask_speedup_2_workers", "overhead_ratio", "overhead_cpu_ratio",
 "worker_start_s", "overhead_ratio_after_start", "speedup_2_workers_nocam",
 "dask_speedup_2_workers_nocam", "overhead_ratio_nocam", "overhead_cpu_ratio_nocam",
-"overhead_ratio_after_start_nocam", "runs_per_min", "rounds", "all_ok", "cores",
-"load_avg"}.
+"overhead_ratio_after_start_nocam", "machine_speedup_2_nocam", "runs_per_min", "rounds",
+"all_ok", "cores", "load_avg"}.
 """
 
 from __future__ import annotations
@@ -97,12 +100,45 @@ def _cpu() -> float:
     return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
+def machine_speedup(runs: int) -> float:
+    """The yardstick: what two processes on this machine give over one for the same work
+    without the engine. One plain process runs `runs` nocam runs one after another, then
+    two run half each at once (each with its share of the thread pools, as the engine's
+    workers have); the ratio of the walls. On a virtual machine whose two cores share a
+    host core, or beside other tenants, it falls short of 2, and the engine with it."""
+    import subprocess
+    import sys
+
+    from matrol.batch.process import thread_env
+
+    def children(count: int, each: int) -> float:
+        env = {**os.environ, **thread_env((os.cpu_count() or 1) // count)}
+        cmd = [sys.executable, __file__, "--yardstick-child", str(each)]
+        start = time.perf_counter()
+        procs = [subprocess.Popen(cmd, env=env) for _ in range(count)]
+        if any(p.wait() for p in procs):
+            raise RuntimeError("a yardstick process failed")
+        return time.perf_counter() - start
+
+    return children(1, runs) / children(2, runs // 2)
+
+
+def yardstick_child(runs: int) -> None:
+    from matrol.batch.rows import run_outcome
+
+    for spec in specs(runs)["nocam"]:
+        run_outcome(spec)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=4, help="runs per configuration")
     parser.add_argument("--rounds", type=int, default=2, help="rounds; the best one counts")
     parser.add_argument("--skip-dask", action="store_true")
+    parser.add_argument("--yardstick-child", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.yardstick_child:
+        return yardstick_child(args.yardstick_child)
 
     from matrol.batch.engine import Crashed, run_tasks
     from matrol.batch.rows import run_outcome
@@ -137,6 +173,8 @@ def main() -> None:
         starts.append(time.perf_counter() - start)
     worker_start = min(starts)
     print(f"a worker's start: {worker_start:.2f} s (best of {args.rounds})", flush=True)
+    machine = max(machine_speedup(2 * (args.runs // 2)) for _ in range(args.rounds))
+    print(f"two plain processes over one, nocam: {machine:.3f}x (best of {args.rounds})")
     walls: dict[str, dict[str, float]] = {}
     cpus: dict[str, dict[str, float]] = {}
     all_ok = True
@@ -190,6 +228,7 @@ def main() -> None:
         "overhead_ratio_nocam": overhead_nc,
         "overhead_cpu_ratio_nocam": overhead_cpu_nc,
         "overhead_ratio_after_start_nocam": marginal_nc,
+        "machine_speedup_2_nocam": round(machine, 3),
         "runs_per_min": per_min,
         "rounds": args.rounds,
         "all_ok": all_ok,
