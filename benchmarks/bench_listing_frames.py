@@ -1,7 +1,7 @@
 """How the two readings of the listing's frames fit the PA10: the evidence for the convention.
 
 The listing's frames carry q = (0.707, 0, 0.707, 0), a quarter turn about y. matrol reads
-a frame as Matlab's quat2dcm does (the rotation block is R(q)^T, matrol.motion.pose.
+a frame as Matlab's quat2dcm does (the rotation block is R(q)^T, matrol.geometry.pose.
 frame_to_pose), which points the approach axis along base -x at FRAME 1 and FRAME 2: at
 FRAME 2 (x = -0.393) the hand reaches out, away from the robot ("minus_x", the default
 cell of matrol.robots.scene). Read as the tool's orientation itself (R(q), matrol's
@@ -32,9 +32,9 @@ import math
 import mujoco
 import numpy as np
 
+from matrol.geometry.pose import as_pose, frame_to_pose, offset_base, offset_tool
+from matrol.geometry.rotations import rpy_to_quat
 from matrol.motion.arm import Arm
-from matrol.motion.pose import as_pose, frame_to_pose, offset_base, offset_tool
-from matrol.motion.rotations import rpy_to_quat
 from matrol.robots import scene as sc
 from matrol.robots.kinematic import KinematicBackend
 from matrol.robots.model import RobotModel

@@ -62,7 +62,7 @@ def handover(seeds: int) -> float | None:
     """The share of seeds on which the handover ends with cube A on the drop spot."""
     import numpy as np
 
-    from matrol.motion.pose import frame_to_pose, pose_to_matrix
+    from matrol.geometry.pose import frame_to_pose, pose_to_matrix
     from matrol.robots import scene as sc
     from matrol.session import RunSpec, build_run
 

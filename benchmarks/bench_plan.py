@@ -34,9 +34,9 @@ import time
 
 import numpy as np
 
+from matrol.geometry.pose import pose_error
 from matrol.motion import arm as arm_module
 from matrol.motion.arm import Arm, MotionError
-from matrol.motion.pose import pose_error
 from matrol.robots.kinematic import KinematicBackend
 from matrol.robots.model import RobotModel
 
@@ -75,7 +75,7 @@ def arrives(arm: Arm, goal) -> bool:
 def quarter_turn_frames() -> list[np.ndarray]:
     """The 24 orientations whose tool axes lie along the base axes, as unit quaternions
     [qw qx qy qz] written the way people write them (components 0, +-0.5, +-0.707, 1)."""
-    from matrol.motion.rotations import matrix_to_quat
+    from matrol.geometry.rotations import matrix_to_quat
 
     out = []
     axes = np.eye(3)
@@ -94,7 +94,7 @@ def quarter_turn_frames() -> list[np.ndarray]:
 
 def written_pairs(model: RobotModel, rng, pairs: int) -> dict:
     """The second part: lines between frames as people write them (module docstring)."""
-    from matrol.motion.rotations import quat_angle
+    from matrol.geometry.rotations import quat_angle
 
     quats = quarter_turn_frames()
     grid = [(x, y, z) for x in np.arange(-0.6, 0.61, 0.1) for y in np.arange(-0.6, 0.61, 0.1)

@@ -60,8 +60,8 @@ def offset(seed: int, dist: float = 0.05, angle: float = math.radians(10.0)) -> 
     (seeded) until the cube's marker stays 20 px inside the image and the hand does not go
     down more than 1 cm (the fingertips are 1 cm above the table): the bench measures the
     servo's convergence, not a lost view or a collision."""
-    from matrol.motion.pose import offset_tool, pose_to_matrix
-    from matrol.motion.pose import transform_inverse as inverse
+    from matrol.geometry.pose import offset_tool, pose_to_matrix
+    from matrol.geometry.pose import transform_inverse as inverse
     from matrol.robots.scene import CAMERA_FOVY_DEG, CAMERA_HEIGHT, CAMERA_WIDTH, build_scene
     from matrol.vision.builtins import ServoConfig
     from matrol.vision.detect import CameraIntrinsics, square_object_points

@@ -35,8 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
+from matrol.geometry.pose import frame_to_pose, pose_to_frame
 from matrol.language.parser import parse
-from matrol.motion.pose import frame_to_pose, pose_to_frame
 from matrol.robots.kinematic import KinematicBackend
 from matrol.robots.model import RobotModel
 from matrol.robots.scene import READY_Q

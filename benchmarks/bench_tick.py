@@ -64,7 +64,7 @@ def mink_step_us(model: RobotModel, target: np.ndarray, steps: int) -> float:
     configuration = mink.Configuration(mj_model, model.q_home.copy())
     task = mink.FrameTask("tcp", "site", position_cost=1.0, orientation_cost=1.0)
     T = np.eye(4)
-    from matrol.motion.pose import pose_to_matrix
+    from matrol.geometry.pose import pose_to_matrix
 
     T[:] = pose_to_matrix(target)
     task.set_target(mink.SE3.from_matrix(T))

@@ -18,7 +18,7 @@ import sys
 import time
 from typing import TextIO
 
-from matrol.motion.pose import pose_to_frame
+from matrol.geometry.pose import pose_to_frame
 from matrol.runtime.interpreter import Op
 from matrol.runtime.runner import Run
 from matrol.runtime.scheduler import TickState

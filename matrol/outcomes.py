@@ -9,7 +9,7 @@ measured errors and `ok`; a cube that is not there scores as missing (infinite e
 **Input.** `objects` is the run report's "objects" entry: {cube key: MatRoL frame
 [x y z qw qx qy qz]} as a program writes frames (the key is the letter, then A_2, A_3,
 ... for repeats: matrol.robots.scene.cube_keys). A frame's rotation block is R(q)^T
-(matrol.motion.pose), so each is turned into the cube's pose with `frame_to_pose` before
+(matrol.geometry.pose), so each is turned into the cube's pose with `frame_to_pose` before
 anything is measured; its position is the cube's centre. `bystander_shift` reads
 positions only, which frames and poses share, so it takes either.
 
@@ -39,8 +39,8 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from matrol.motion.pose import frame_to_pose
-from matrol.motion.rotations import matrix_to_rpy, quat_to_matrix
+from matrol.geometry.pose import frame_to_pose
+from matrol.geometry.rotations import matrix_to_rpy, quat_to_matrix
 from matrol.robots import scene
 
 Array = NDArray[np.float64]

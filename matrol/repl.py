@@ -28,11 +28,11 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from matrol.geometry.pose import pose_to_frame
 from matrol.language import ast
 from matrol.language.diagnostics import Diagnostic, MatrolError
 from matrol.language.loader import load_program
 from matrol.language.parser import KEYWORDS, parse
-from matrol.motion.pose import pose_to_frame
 from matrol.runtime.interpreter import Interpreter
 from matrol.runtime.values import show_value
 from matrol.session import RunSpec, build_run

@@ -1,7 +1,8 @@
 """The layering docs/architecture.md draws, checked on every module's imports (also the
 ones inside functions): language -> runtime -> motion -> robots, vision beside, session
 above them, the rooms (labs, batch, debug, editor) above session, the CLI and its front
-ends (repl.py, live.py) on top. links/ is a robot and a camera behind a network: it
+ends (repl.py, live.py) on top, and geometry/ (rotations, poses) under all of them,
+importing none. links/ is a robot and a camera behind a network: it
 stands beside robots/ and vision/, and the composition root builds it like a backend."""
 
 from __future__ import annotations
@@ -15,7 +16,13 @@ PACKAGE = Path(__file__).resolve().parents[1] / "matrol"
 FRONT_ENDS = ("matrol.cli", "matrol.repl", "matrol.live")
 ROOMS = ("labs", "batch", "debug", "editor")
 BELOW = {
-    "robots": ("matrol.language", "matrol.runtime", "matrol.session", "matrol.vision")
+    "geometry": tuple(
+        f"matrol.{layer}"
+        for layer in ("language", "runtime", "motion", "robots", "vision", "links", "session")
+    )
+    + tuple(f"matrol.{room}" for room in ROOMS),
+    "robots": ("matrol.language", "matrol.runtime", "matrol.motion", "matrol.session")
+    + ("matrol.vision",)
     + tuple(f"matrol.{room}" for room in ROOMS),
     "motion": ("matrol.language", "matrol.runtime", "matrol.session", "matrol.vision")
     + tuple(f"matrol.{room}" for room in ROOMS),
@@ -39,7 +46,8 @@ def imports(path: Path) -> set[str]:
 
 
 def layer_modules():
-    for layer in ("language", "runtime", "motion", "robots", "vision", "links", "session", *ROOMS):
+    layers = ("geometry", "language", "runtime", "motion", "robots", "vision", "links", "session")
+    for layer in (*layers, *ROOMS):
         for path in sorted((PACKAGE / layer).rglob("*.py")):
             yield pytest.param(layer, path, id=str(path.relative_to(PACKAGE)))
 

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from matrol import outcomes, resources
+from matrol.geometry.pose import frame_to_pose, pose_to_frame
+from matrol.geometry.rotations import quat_from_axis_angle, quat_mul
 from matrol.language import ast
 from matrol.language.loader import load_program
-from matrol.motion.pose import frame_to_pose, pose_to_frame
-from matrol.motion.rotations import quat_from_axis_angle, quat_mul
 from matrol.robots import scene as sc
 
 

@@ -179,7 +179,7 @@ def test_the_repl_servos_with_the_camera_and_runs_the_listing(tmp_path) -> None:
 def test_run_in_the_repl_releases_cube_a_at_frame_2() -> None:
     """`:run programs/visual_servo.mrl` does what `matrol run` does: cube A ends on the
     drop shelf at FRAME 2 (within 1.5 cm, as bench_listing counts a release)."""
-    from matrol.motion.pose import pose_to_frame
+    from matrol.geometry.pose import pose_to_frame
     from matrol.outcomes import listing_release
 
     out: list[str] = []

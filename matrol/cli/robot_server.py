@@ -175,7 +175,7 @@ def _log_objects(backend, log) -> None:
     """The cubes where the run left them, as the run report's "objects" has them."""
     import json
 
-    from matrol.motion.pose import pose_to_frame
+    from matrol.geometry.pose import pose_to_frame
     from matrol.robots.backend import ObjectPoses
 
     if isinstance(backend, ObjectPoses):

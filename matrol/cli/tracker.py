@@ -93,7 +93,7 @@ def main(args) -> int:
 def _mount(text: str | None):
     if text is None:
         return None
-    from matrol.motion.pose import frame_to_pose, pose_to_matrix
+    from matrol.geometry.pose import frame_to_pose, pose_to_matrix
     from matrol.session.build import constant
 
     try:

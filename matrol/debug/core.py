@@ -246,7 +246,7 @@ class ProgramThread:
 
 def robot_state(thread: ProgramThread) -> dict[str, object]:
     """The arm under `thread` now: time, joints, TCP frame, wrench, gripper, servo errors."""
-    from matrol.motion.pose import pose_to_frame
+    from matrol.geometry.pose import pose_to_frame
 
     arm = thread.arm
     backend = arm.backend

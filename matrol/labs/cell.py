@@ -9,8 +9,8 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
-from matrol.motion.pose import frame_to_pose, pose_to_frame
-from matrol.motion.rotations import matrix_to_quat, quat_to_matrix
+from matrol.geometry.pose import frame_to_pose, pose_to_frame
+from matrol.geometry.rotations import matrix_to_quat, quat_to_matrix
 
 TOOL_DOWN = np.diag([1.0, -1.0, -1.0])
 """The tool's rotation pointing straight down (z along -z of the base), yaw 0."""

@@ -48,13 +48,7 @@ from pathlib import Path
 
 import numpy as np
 
-from matrol.language import ast
-from matrol.language.analysis import FALL, IDENTIFIER, JUMP, Facts, Flow, analyze
-from matrol.language.cache import cache_file, read_json, write_json
-from matrol.language.diagnostics import Diagnostic, Fix, MatrolError, Related, error, warning
-from matrol.language.loader import load_program
-from matrol.language.rules import TRAJECTORY_MODES, escape_syntax_error, is_fraction
-from matrol.motion.pose import (
+from matrol.geometry.pose import (
     as_frame,
     frame_to_pose,
     offset_frame,
@@ -62,6 +56,12 @@ from matrol.motion.pose import (
     pose_to_frame,
     quat_norm_error,
 )
+from matrol.language import ast
+from matrol.language.analysis import FALL, IDENTIFIER, JUMP, Facts, Flow, analyze
+from matrol.language.cache import cache_file, read_json, write_json
+from matrol.language.diagnostics import Diagnostic, Fix, MatrolError, Related, error, warning
+from matrol.language.loader import load_program
+from matrol.language.rules import TRAJECTORY_MODES, escape_syntax_error, is_fraction
 
 QUAT_TOLERANCE = 0.01
 """W203 above this | |q| - 1 |: the listing's 0.707 (|q| = 0.99985) passes."""
@@ -475,7 +475,7 @@ def _scalar(value: Value | None) -> float | None:
 
 
 def _to_frame(value: Value) -> np.ndarray | None:
-    """The frame FRAME would store for a folded value (matrol.motion.pose.as_frame), or None."""
+    """The frame FRAME would store for a folded value (matrol.geometry.pose.as_frame), or None."""
     try:
         return as_frame(value)
     except ValueError:

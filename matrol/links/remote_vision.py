@@ -305,7 +305,7 @@ class LinkTracker:
             counts["poses"] += 1
         else:
             counts["heartbeats"] += 1
-        from matrol.motion.pose import pose_to_matrix
+        from matrol.geometry.pose import pose_to_matrix
 
         t0 = time.perf_counter()
         T_r = pose_to_matrix(self._pose_at(t))

@@ -21,10 +21,10 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from matrol.geometry.pose import as_pose, pose_to_frame
+from matrol.geometry.rotations import matrix_to_quat, quat_angle, quat_to_matrix, rotation_log
 from matrol.motion.controller import TaskController
 from matrol.motion.follow import JOINT_CHECK_TICKS, Follower
-from matrol.motion.pose import as_pose, pose_to_frame
-from matrol.motion.rotations import matrix_to_quat, quat_angle, quat_to_matrix, rotation_log
 from matrol.motion.timing import TimingLaw, make_timing
 from matrol.motion.trajectory import (
     Brake,

@@ -19,7 +19,7 @@ Task-space command (Eq. 4 with the quaternion error of Eq. 7):
 
     xdot = Kp [p_d - p ; vec(Q_d Q^-1)] + xdot_d + Kf (f - f_d),
 
-where vec(Q_d Q^-1) is taken with w >= 0 (matrol.motion.rotations.quat_error). It is
+where vec(Q_d Q^-1) is taken with w >= 0 (matrol.geometry.rotations.quat_error). It is
 sin(theta/2) u, half the rotation vector for small errors, so kp_rot = 2 kp_pos gives
 position and orientation errors the same time constant 1/kp_pos. f is the wrench the
 environment exerts on the tool (base frame, as the backends report it); the force term
@@ -63,7 +63,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg.lapack import dposv as _dposv
 
-from matrol.motion.rotations import matrix_to_quat, quat_error
+from matrol.geometry.rotations import matrix_to_quat, quat_error
 from matrol.robots.model import RobotModel
 
 Array = NDArray[np.float64]

@@ -32,8 +32,8 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from matrol.motion.pose import as_pose
-from matrol.motion.rotations import quat_conj, quat_mul, quat_to_axis_angle
+from matrol.geometry.pose import as_pose
+from matrol.geometry.rotations import quat_conj, quat_mul, quat_to_axis_angle
 from matrol.motion.timing import TimingLaw, make_common_timing
 
 Array = NDArray[np.float64]

@@ -204,7 +204,7 @@ def start_posture(model, start, postures: dict, where: str):
             ) from None
     else:
         frame = start
-    from matrol.motion.pose import frame_to_pose  # the one crossing, frames to poses
+    from matrol.geometry.pose import frame_to_pose  # the one crossing, frames to poses
 
     try:
         pose = frame_to_pose(frame)

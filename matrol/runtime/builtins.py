@@ -13,8 +13,8 @@ import math
 
 import numpy as np
 
-from matrol.motion.pose import frame_to_pose, matrix_to_pose, pose_to_frame, pose_to_matrix
-from matrol.motion.rotations import (
+from matrol.geometry.pose import frame_to_pose, matrix_to_pose, pose_to_frame, pose_to_matrix
+from matrol.geometry.rotations import (
     matrix_to_rpy,
     matrix_to_zyz,
     quat_to_matrix,

@@ -26,11 +26,11 @@ from typing import Protocol
 
 import numpy as np
 
+from matrol.geometry.pose import as_frame, frame_to_pose, offset_base, offset_tool, pose_to_frame
 from matrol.language import ast
 from matrol.language.diagnostics import Diagnostic, MatrolError, Severity
 from matrol.language.rules import is_fraction
 from matrol.motion.arm import Arm, MotionError
-from matrol.motion.pose import as_frame, frame_to_pose, offset_base, offset_tool, pose_to_frame
 from matrol.motion.timing import TIMING_LAWS
 from matrol.motion.trajectory import INTERPOLATIONS
 from matrol.runtime.compiler import (

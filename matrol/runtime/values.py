@@ -3,7 +3,7 @@
 Scalars are Python ints and floats, vectors 1-D arrays (row and column vectors are
 not told apart, so `[1 2 3]'` is `[1 2 3]`), matrices 2-D arrays, strings str.
 Frames are 7-vectors [x y z qw qx qy qz]; `F + d` with a 3- or 6-vector d offsets
-the frame in base coordinates (matrol.motion.pose.offset_frame) instead of adding
+the frame in base coordinates (matrol.geometry.pose.offset_frame) instead of adding
 elementwise. Indexing is 1-based. Truth follows Matlab's IF: all elements nonzero
 and not empty.
 
@@ -19,7 +19,7 @@ import operator
 
 import numpy as np
 
-from matrol.motion.pose import offset_frame
+from matrol.geometry.pose import offset_frame
 
 
 class MatrolTypeError(TypeError):

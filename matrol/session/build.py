@@ -525,7 +525,7 @@ def stated_cube_poses(program: ast.Program, given: dict | None = None) -> dict:
     """Scene "placed": {cube key: pose} from the program's top-level `FRAME cube_KEY = ...`
     (a constant [x y z qw qx qy qz] or 4x4: the cube centre and orientation), with the
     spec's `cube_poses` (`given`) over them."""
-    from matrol.motion.pose import frame_to_pose
+    from matrol.geometry.pose import frame_to_pose
 
     poses = {}
     for stmt in program.body:

@@ -17,7 +17,7 @@ from typing import TextIO
 
 import numpy as np
 
-from matrol.motion.pose import pose_to_frame
+from matrol.geometry.pose import pose_to_frame
 from matrol.runtime.scheduler import TickState
 
 HEADER_PREFIX = "# matrol log:"

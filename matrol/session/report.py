@@ -124,7 +124,7 @@ def of_run(
     """The report of a run (matrol.runtime.runner.Run) that has executed; `grasps` is its
     GraspWatch (matrol.session.grasps) where the backend senses its gripper, or one per
     robot (None where that robot's cannot)."""
-    from matrol.motion.pose import pose_to_frame
+    from matrol.geometry.pose import pose_to_frame
     from matrol.robots.backend import ObjectPoses
 
     backend = run.backend
@@ -176,7 +176,7 @@ def of_run(
 
 def _robot_entry(robot, grasps) -> dict:
     """One robot's entry of the report's "robots" (RunReport.robots)."""
-    from matrol.motion.pose import pose_to_frame
+    from matrol.geometry.pose import pose_to_frame
     from matrol.robots.backend import ObjectPoses
     from matrol.runtime.values import to_json
 

@@ -31,7 +31,7 @@ and, by atk_scan, atk_seen_letters (the letters of the cubes it found, sorted).
 
 vsm_Rot(atk_pos, atk_rot) returns [xc, ex, ey]: xc the goal D of the latest measurement,
 the TCP pose the correction leads to (base frame), as a MatRoL frame [x y z qw qx qy qz]
-(matrol.motion.pose.pose_to_frame); ex the remaining position error (m) and ey the
+(matrol.geometry.pose.pose_to_frame); ex the remaining position error (m) and ey the
 remaining orientation error (rad), as the camera saw them (matrol.vision.servo). The arm
 follows D smoothly, every tick, at the rate lambda = -ln(1 - K_g) f (Arm.follow,
 matrol.motion.follow). vsm_Rot is meant to be called every tick in a loop, as the listing
@@ -139,7 +139,7 @@ class ServoConfig:
             # z points down into the cube by `incline` (marker y is up on a side face).
             # The top face: about the grasp's tool y (the fingers' closing axis) through
             # the centre, tool z leaning toward -tool x, as on a side face.
-            from matrol.motion.rotations import rotation_exp
+            from matrol.geometry.rotations import rotation_exp
 
             axis = G[:3, 1] if self.face == "top" else np.array([1.0, 0.0, 0.0])
             turn = np.eye(4)
@@ -153,7 +153,7 @@ class ServoConfig:
         """The servo's goal: the TCP pose in the marker frame, standoff back from the grasp
         (or, when T_d is set, the pose T_d implies through `mount`)."""
         if self.T_d is not None and mount is not None:
-            from matrol.motion.pose import transform_inverse
+            from matrol.geometry.pose import transform_inverse
 
             return transform_inverse(np.asarray(self.T_d, float)) @ transform_inverse(mount)
         back = np.eye(4)
@@ -176,7 +176,7 @@ def _transform(value, what: str) -> Array | None:
     """vsm_config's grip or T_d as a 4x4 transform, from a frame value or a matrix."""
     if value is None:
         return None
-    from matrol.motion.pose import frame_to_pose, pose_to_matrix
+    from matrol.geometry.pose import frame_to_pose, pose_to_matrix
 
     try:
         return pose_to_matrix(frame_to_pose(value))
@@ -196,7 +196,7 @@ class _Servo:
 
     def start(self) -> None:
         """A new episode (or new parameters): the goal is the TCP until a measurement."""
-        from matrol.motion.pose import pose_to_frame
+        from matrol.geometry.pose import pose_to_frame
         from matrol.vision.servo import PBVS, desired_marker_in_camera
 
         s = self.session
@@ -207,7 +207,7 @@ class _Servo:
         self.result = [pose_to_frame(s.arm.here()), math.inf, math.inf]
 
     def __call__(self, atk_pos=None, atk_rot=None) -> list:
-        from matrol.motion.pose import matrix_to_pose, pose_to_frame
+        from matrol.geometry.pose import matrix_to_pose, pose_to_frame
 
         s = self.session
         tr = s.tracker

@@ -57,7 +57,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from matrol.motion.rotations import matrix_angle
+from matrol.geometry.rotations import matrix_angle
 
 Array = NDArray[np.float64]
 

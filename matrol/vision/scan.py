@@ -63,7 +63,7 @@ from itertools import permutations, product
 import numpy as np
 from numpy.typing import NDArray
 
-from matrol.motion.rotations import matrix_angle
+from matrol.geometry.rotations import matrix_angle
 from matrol.vision.detect import (
     MarkerDetector,
     polygon_area,
@@ -122,7 +122,7 @@ class SeenCube:
     """Angle of the cube's most vertical axis from the vertical."""
     frame: Array
     """The cube as a MatRoL frame [x y z qw qx qy qz]: pos, and the rotation Rz(yaw)
-    (matrol.motion.pose.pose_to_frame)."""
+    (matrol.geometry.pose.pose_to_frame)."""
     faces: int
     """Faces of the cube the scan saw."""
 
@@ -257,7 +257,7 @@ def _agreeing(group: list[_Sighting]) -> list[_FacePose]:
 
 def _merge(group: list[_Sighting], half: float) -> SeenCube:
     """One cube from the sightings of its faces, the heaviest first (module docstring)."""
-    from matrol.motion.pose import pose_to_frame
+    from matrol.geometry.pose import pose_to_frame
 
     faces = _agreeing(group)
     w = np.array([s.weight for s in group])

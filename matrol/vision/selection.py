@@ -53,8 +53,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from matrol.motion.pose import transform_inverse
-from matrol.motion.rotations import matrix_angle
+from matrol.geometry.pose import transform_inverse
+from matrol.geometry.rotations import matrix_angle
 from matrol.vision.detect import MarkerPose, choose_solution, table_face_cost
 
 Array = NDArray[np.float64]

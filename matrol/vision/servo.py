@@ -49,9 +49,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from matrol.geometry.pose import transform_inverse
+from matrol.geometry.rotations import rotation_angle, rotation_exp, rotation_log
 from matrol.motion.follow import servo_rate
-from matrol.motion.pose import transform_inverse
-from matrol.motion.rotations import rotation_angle, rotation_exp, rotation_log
 
 Array = NDArray[np.float64]
 

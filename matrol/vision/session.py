@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from matrol.motion.pose import pose_to_matrix, transform_inverse
+from matrol.geometry.pose import pose_to_matrix, transform_inverse
 from matrol.robots.backend import ObjectPoses, WristCamera
 from matrol.runtime.watchdog import exempt
 from matrol.vision.servo import ServoStep, pose_errors
@@ -211,7 +211,7 @@ class VisionSession:
     def _desired_on_truth(self, pattern: str) -> Array | None:
         """The desired TCP on the true cube: of the pattern's cubes the one nearest the
         tracked cube, its face nearest the tracked one, in the tracked quarter turn."""
-        from matrol.motion.rotations import matrix_angle
+        from matrol.geometry.rotations import matrix_angle
         from matrol.robots import markers
         from matrol.vision.selection import QUARTER, upright
 

@@ -86,7 +86,7 @@ class SyntheticCamera:
         self.background = background
 
     def capture(self) -> NDArray[np.uint8]:
-        from matrol.motion.pose import pose_to_matrix, transform_inverse
+        from matrol.geometry.pose import pose_to_matrix, transform_inverse
 
         T_cam_inv = transform_inverse(pose_to_matrix(self._tcp_pose()) @ self.true_mount)
         faces = [(T_cam_inv @ T, tex, side) for T, tex, side in self.faces]

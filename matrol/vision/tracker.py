@@ -338,7 +338,7 @@ class Tracker:
         """Frame k taken now: its measurement, None when it is lost (--camera-drop)."""
         import time
 
-        from matrol.motion.pose import pose_to_matrix
+        from matrol.geometry.pose import pose_to_matrix
 
         if self.drop > 0.0 and self._drop_rng.random() < self.drop:
             self.stats.dropped += 1
@@ -373,7 +373,7 @@ class Tracker:
         pose T_r (4x4) it was taken at. The tracked pattern's state is not touched. It is
         never dropped; taken at a time `now` inside an occlusion window it is a
         featureless grey image."""
-        from matrol.motion.pose import pose_to_matrix
+        from matrol.geometry.pose import pose_to_matrix
 
         T_r = pose_to_matrix(self._tcp_pose())
         image = self._noisy_gray(self.camera.capture())

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 from test_conformance import CASES, read_case
 
+from matrol.geometry.pose import pose_error
 from matrol.language.diagnostics import MatrolError
 from matrol.language.loader import load_program
-from matrol.motion.pose import pose_error
 from matrol.robots.kinematic import KinematicBackend
 from matrol.robots.model import RobotModel
 from matrol.runtime.runner import Run, RunOptions

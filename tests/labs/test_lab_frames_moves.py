@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 from acceptance import SOLUTIONS, assert_full_marks, assert_loses_only, hidden, line_of, public
 
+from matrol.geometry.pose import frame_to_pose
 from matrol.labs.checks import frames_moves
 from matrol.labs.grade import grade_program
 from matrol.labs.lab import load_lab
-from matrol.motion.pose import frame_to_pose
 from matrol.robots.model import RobotModel
 from matrol.session.build import parse_value
 

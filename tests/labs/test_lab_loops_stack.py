@@ -18,12 +18,12 @@ import numpy as np
 import pytest
 from acceptance import SOLUTIONS, assert_full_marks, assert_loses_only, hidden, public
 
+from matrol.geometry.pose import frame_to_pose, pose_to_frame
+from matrol.geometry.rotations import quat_to_matrix
 from matrol.labs.checks import loops_stack
 from matrol.labs.grade import grade_program
 from matrol.labs.lab import load_lab
 from matrol.language.ast import Span
-from matrol.motion.pose import frame_to_pose, pose_to_frame
-from matrol.motion.rotations import quat_to_matrix
 from matrol.robots import scene
 from matrol.session.build import constant
 

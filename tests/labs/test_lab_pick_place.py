@@ -15,12 +15,12 @@ import numpy as np
 import pytest
 from acceptance import SOLUTIONS, assert_full_marks, assert_loses_only, hidden, public
 
+from matrol.geometry.pose import frame_to_pose
+from matrol.geometry.rotations import quat_to_matrix
 from matrol.labs.cell import tool_z_axis
 from matrol.labs.checks import pick_place
 from matrol.labs.grade import grade_program
 from matrol.labs.lab import load_lab
-from matrol.motion.pose import frame_to_pose
-from matrol.motion.rotations import quat_to_matrix
 from matrol.robots.model import RobotModel
 from matrol.session.build import parse_value
 

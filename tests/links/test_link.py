@@ -13,7 +13,7 @@ import time
 import numpy as np
 import pytest
 
-from matrol.motion.pose import frame_to_pose, pose_error
+from matrol.geometry.pose import frame_to_pose, pose_error
 from matrol.session import RunSpec, build_run
 from tests.links.support import RATE, environment, session_ends, start_proxy, start_server
 from tests.runs import session

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 
 from matrol.cli import main
+from matrol.geometry.rotations import matrix_angle, rotation_exp
 from matrol.links import tracker_wire as tw
 from matrol.links import wire
-from matrol.motion.rotations import matrix_angle, rotation_exp
 from matrol.robots import markers
 from matrol.vision.calibration import Calibration, load_calibration
 from matrol.vision.detect import CameraIntrinsics

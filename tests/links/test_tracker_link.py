@@ -16,13 +16,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from matrol.geometry.pose import pose_to_matrix, transform_inverse
+from matrol.geometry.rotations import matrix_angle
 from matrol.links import tracker_wire as tw
 from matrol.links import wire
 from matrol.links.remote_vision import STALE_FRAMES, LinkTracker
 from matrol.links.server import bind
 from matrol.links.tracker_server import FrameDetector, TrackerServer
-from matrol.motion.pose import pose_to_matrix, transform_inverse
-from matrol.motion.rotations import matrix_angle
 from matrol.robots import markers
 from matrol.vision.detect import MarkerDetector
 from matrol.vision.synthetic import SyntheticCamera, cube_faces

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from matrol.geometry.rotations import quat_angle, quat_from_axis_angle, quat_mul
 from matrol.motion.controller import TaskController
-from matrol.motion.rotations import quat_angle, quat_from_axis_angle, quat_mul
 from matrol.robots.kinematic import KinematicBackend
 from matrol.robots.model import RobotModel
 

@@ -8,6 +8,14 @@ import math
 import numpy as np
 import pytest
 
+from matrol.geometry.rotations import (
+    matrix_to_quat,
+    quat_angle,
+    quat_mul,
+    quat_to_matrix,
+    rotation_exp,
+    rotation_log,
+)
 from matrol.motion.follow import (
     BRAKE_FRACTION,
     JOINT_ACC_FRACTION,
@@ -15,14 +23,6 @@ from matrol.motion.follow import (
     LAMBDA_MAX,
     Follower,
     servo_rate,
-)
-from matrol.motion.rotations import (
-    matrix_to_quat,
-    quat_angle,
-    quat_mul,
-    quat_to_matrix,
-    rotation_exp,
-    rotation_log,
 )
 
 DT = 1e-3

@@ -9,10 +9,10 @@ import math
 import numpy as np
 import pytest
 
+from matrol.geometry.pose import frame_to_pose, pose_error
+from matrol.geometry.rotations import quat_angle
 from matrol.motion import arm as arm_module
 from matrol.motion.arm import Arm, MotionError, SelfMotionThenLine
-from matrol.motion.pose import frame_to_pose, pose_error
-from matrol.motion.rotations import quat_angle
 from matrol.motion.trajectory import CartesianLimits, CartesianLine
 from matrol.robots.kinematic import KinematicBackend
 from matrol.robots.model import RobotModel

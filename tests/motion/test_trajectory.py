@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from matrol.motion.pose import as_pose
-from matrol.motion.rotations import quat_angle, quat_conj, quat_mul, rpy_to_quat
+from matrol.geometry.pose import as_pose
+from matrol.geometry.rotations import quat_angle, quat_conj, quat_mul, rpy_to_quat
 from matrol.motion.timing import Trapezoid
 from matrol.motion.trajectory import Brake, CartesianLimits, CartesianLine, JointLine
 

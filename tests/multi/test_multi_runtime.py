@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from matrol.geometry.pose import frame_to_pose, pose_to_matrix
 from matrol.language.parser import parse
-from matrol.motion.pose import frame_to_pose, pose_to_matrix
 from matrol.robots import create_world
 from matrol.robots import scene as sc
 from matrol.robots.backend import ArmContact, SafetyStop

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from matrol.motion.pose import frame_to_pose, pose_to_matrix
+from matrol.geometry.pose import frame_to_pose, pose_to_matrix
 from matrol.session import RunSpec, build_run
 
 LOOK = """! atks('A')

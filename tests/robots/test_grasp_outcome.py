@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from matrol.cli import main
+from matrol.geometry.pose import pose_to_frame
 from matrol.language.diagnostics import CODES
-from matrol.motion.pose import pose_to_frame
 from matrol.robots import create_backend
 from matrol.robots import scene as sc
 from matrol.robots.backend import GripperSensing

@@ -16,8 +16,8 @@ import os
 import numpy as np
 import pytest
 
+from matrol.geometry.rotations import quat_mul, quat_to_matrix
 from matrol.language.parser import parse
-from matrol.motion.rotations import quat_mul, quat_to_matrix
 from matrol.robots import create_backend
 from matrol.robots import scene as sc
 from matrol.runtime.runner import Run, RunOptions

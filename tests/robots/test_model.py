@@ -7,7 +7,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from matrol.motion.rotations import quat_to_matrix
+from matrol.geometry.rotations import quat_to_matrix
 from matrol.robots.model import RobotModel
 
 TOOL = 0.08 + 0.15  # wrist to flange, flange to TCP

@@ -7,7 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from matrol.motion.pose import pose_to_matrix
+from matrol.geometry.pose import pose_to_matrix
 from matrol.robots import markers
 from matrol.robots import scene as sc
 from matrol.robots.model import RobotModel

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from matrol import cli
-from matrol.motion.pose import frame_to_pose, matrix_to_pose, pose_error, pose_to_matrix
+from matrol.geometry.pose import frame_to_pose, matrix_to_pose, pose_error, pose_to_matrix
 from matrol.robots import create_backend, markers
 from matrol.robots import scene as sc
 from matrol.robots.model import RobotModel

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from matrol.motion.pose import frame_to_pose, pose_error
+from matrol.geometry.pose import frame_to_pose, pose_error
 from matrol.robots import create_backend
 from matrol.robots import scene as sc
 from matrol.robots.model import RobotModel

@@ -39,7 +39,7 @@ def test_matlab_in_expressions_python_in_escapes() -> None:
 
 
 def test_frame_builtins_read_a_value_as_every_pose_position_does() -> None:
-    """frame2T and rpy go through matrol.motion.pose's one conversion: a 7x1 or 1x7 array
+    """frame2T and rpy go through matrol.geometry.pose's one conversion: a 7x1 or 1x7 array
     (from an escape) is the frame, and a value that is no frame is named in the error."""
     src = (
         "! col = np.array([[0.5], [0.0], [0.8], [0.7071], [0.0], [0.7071], [0.0]])\n"

@@ -21,9 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
+from matrol.geometry.pose import frame_to_pose, pose_error
 from matrol.language.diagnostics import error
 from matrol.language.parser import parse
-from matrol.motion.pose import frame_to_pose, pose_error
 from matrol.robots.kinematic import KinematicBackend
 from matrol.robots.model import RobotModel
 from matrol.runtime.interpreter import ProgramError

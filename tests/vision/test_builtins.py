@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from vision_harness import MOUNT, SERVO_ONLY, cube_pose, model, synthetic_run
 
+from matrol.geometry.pose import pose_error, pose_to_frame
+from matrol.geometry.rotations import rotation_exp
 from matrol.language.parser import parse
-from matrol.motion.pose import pose_error, pose_to_frame
-from matrol.motion.rotations import rotation_exp
 from matrol.robots.kinematic import KinematicBackend
 from matrol.runtime.runner import Run
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from vision_harness import INTRINSICS, cube_pose
 
-from matrol.motion.rotations import matrix_angle, rotation_exp
+from matrol.geometry.rotations import matrix_angle, rotation_exp
 from matrol.robots import markers
 from matrol.vision.detect import (
     MarkerDetector,
@@ -147,7 +147,7 @@ def test_side_and_top_faces_of_a_cube_are_both_detected(detector):
     15 deg down) the top face shows 31 px tall above the 85 px side face."""
     from vision_harness import MOUNT
 
-    from matrol.motion.pose import transform_inverse
+    from matrol.geometry.pose import transform_inverse
     from matrol.vision.builtins import ServoConfig
 
     cube = cube_pose(-0.65, 0.05, 0.3)

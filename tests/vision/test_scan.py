@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from vision_harness import INTRINSICS, MOUNT
 
-from matrol.motion.pose import matrix_to_pose, pose_to_frame, pose_to_matrix
-from matrol.motion.pose import transform_inverse as inverse
-from matrol.motion.rotations import rotation_exp
+from matrol.geometry.pose import matrix_to_pose, pose_to_frame, pose_to_matrix
+from matrol.geometry.pose import transform_inverse as inverse
+from matrol.geometry.rotations import rotation_exp
 from matrol.robots import markers
 from matrol.vision.detect import MarkerDetector, square_object_points
 from matrol.vision.scan import SeenCube, scan_cubes, wrap_quarter

@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from vision_harness import MOUNT
 
-from matrol.motion.pose import transform_inverse as inverse
-from matrol.motion.rotations import rotation_exp, rotation_log
+from matrol.geometry.pose import transform_inverse as inverse
+from matrol.geometry.rotations import rotation_exp, rotation_log
 from matrol.vision.builtins import ServoConfig
 from matrol.vision.servo import PBVS, desired_marker_in_camera, fraction, pose_errors
 

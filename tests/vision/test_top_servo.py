@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from vision_harness import INTRINSICS, MOUNT, cube_pose, model
 
+from matrol.geometry.pose import pose_to_frame, pose_to_matrix
+from matrol.geometry.rotations import quat_mul
 from matrol.language.parser import parse
-from matrol.motion.pose import pose_to_frame, pose_to_matrix
-from matrol.motion.rotations import quat_mul
 from matrol.robots import markers
 from matrol.robots.kinematic import KinematicBackend
 from matrol.robots.scene import READY_Q

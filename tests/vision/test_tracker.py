@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from vision_harness import INTRINSICS, MOUNT, cube_pose
 
-from matrol.motion.pose import matrix_to_pose, pose_to_matrix, transform_inverse
-from matrol.motion.rotations import matrix_angle
+from matrol.geometry.pose import matrix_to_pose, pose_to_matrix, transform_inverse
+from matrol.geometry.rotations import matrix_angle
 from matrol.robots import markers
 from matrol.vision.builtins import ServoConfig
 from matrol.vision.detect import MarkerDetector

@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
+from matrol.geometry.pose import pose_to_matrix
 from matrol.language.parser import parse
-from matrol.motion.pose import pose_to_matrix
 from matrol.robots.kinematic import KinematicBackend
 from matrol.robots.model import RobotModel
 from matrol.robots.scene import READY_Q

@@ -21,11 +21,11 @@ import math
 
 import numpy as np
 
+from matrol.geometry.pose import frame_to_pose, pose_error
+from matrol.geometry.rotations import rpy_to_quat
 from matrol.labs.cell import frame_text
 from matrol.labs.checker import LabSetup, Measured
 from matrol.motion.arm import Arm, MotionError
-from matrol.motion.pose import frame_to_pose, pose_error
-from matrol.motion.rotations import rpy_to_quat
 
 START = "home"
 """Where the arm starts (lab.toml's [run] start): the posture the premise is checked from."""

@@ -35,7 +35,7 @@ import numbers
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from matrol.motion.rotations import (
+from matrol.geometry.rotations import (
     matrix_to_quat,
     quat_angle,
     quat_mul,

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from matrol.motion.pose import (
+from matrol.geometry.pose import (
     as_frame,
     as_pose,
     frame_to_pose,
@@ -24,7 +24,7 @@ from matrol.motion.pose import (
     quat_norm_error,
     transform_inverse,
 )
-from matrol.motion.rotations import quat_normalize, rpy_to_matrix
+from matrol.geometry.rotations import quat_normalize, rpy_to_matrix
 
 FRAME1 = [0.5, 0.0, 0.3, 0.707, 0.0, 0.707, 0.0]  # a pose: tool z along +x
 num = st.floats(-2.0, 2.0, allow_nan=False)

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from matrol.motion.rotations import (
+from matrol.geometry.rotations import (
     matrix_angle,
     matrix_to_quat,
     matrix_to_rpy,
@@ -259,7 +259,7 @@ def test_exp_and_log_are_inverse(w):
         assert np.allclose(rotation_log(R), v, atol=1e-12)
 
 
-# The SO(3) helpers that vision/servo.py and vision/detect.py had before motion.rotations
+# The SO(3) helpers that vision/servo.py and vision/detect.py had before geometry.rotations
 # became the one module, kept here as the reference the old call sites must still match.
 
 
