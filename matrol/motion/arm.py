@@ -64,8 +64,13 @@ SELF_MOTION_MARGIN = 0.02
 """rad: the postures tried stay this far inside the joint limits."""
 SELF_MOTION_LINE_MARGIN = 0.05
 """rad: a line planned from a self-motion posture keeps every joint this far inside its
-limits at twice PATH_SAMPLES points (the controller keeps 0.005 rad, and the line's
-peak can fall between two points)."""
+limits at CONFIRM_SAMPLES points (the controller keeps 0.005 rad, and the line's peak
+can fall between two points)."""
+CONFIRM_SAMPLES = 64
+"""Points at which the best self-motion postures' lines are confirmed. The check's
+resolved rates, integrated in a few steps, drift along the self-motion otherwise than
+the controller's at 1 kHz: confirmed at 16 points, 3 of 54 rescued random lines ended
+blocked at a joint limit (bench_plan), at 64 none did."""
 SELF_MOTION_GAIN = 20.0
 """1/s: the null-space gain that keeps the arm on the planned self-motion."""
 SELF_MOTION_SETTLE_S = 0.2
@@ -324,7 +329,7 @@ class Arm:
         found.sort(key=lambda item: item[0], reverse=True)
         for _, path in found[:4]:  # the best confirmed at twice the points
             slow, outside, _ = self._check_line(
-                line, path[-1], SELF_MOTION_LINE_MARGIN, 2 * PATH_SAMPLES
+                line, path[-1], SELF_MOTION_LINE_MARGIN, CONFIRM_SAMPLES
             )
             if outside is None:
                 return np.array(path), slow
