@@ -158,13 +158,14 @@ def main(args) -> int:
         from matrol.plot import PlotError
 
         try:
-            out = session.write_plot()
+            written = session.write_plot()
         except PlotError as exc:
             raise UsageError(f"--plot: {exc}") from None
         except OSError as exc:
             raise UsageError(f"--plot: cannot write {spec.plot}: {exc.strerror or exc}") from None
         if not args.quiet:
-            print(f"wrote {out}", file=sys.stderr)
+            for out in written:
+                print(f"wrote {out}", file=sys.stderr)
     print_diagnostics(run.warnings, sources)
     # Each robot's error at its own line (a stall, an arm contact), each place once.
     errors = {(e.span, e.code, e.message): e for e in [run.error] + [r.error for r in run.robots]

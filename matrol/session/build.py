@@ -200,12 +200,17 @@ class Session:
 
     def log_paths(self) -> list[Path]:
         """Where each robot's CSV log goes: --log FILE.csv for a run of one; FILE.1.csv,
-        FILE.2.csv, ... for several robots (the plot's temporary log: the first robot's
-        only)."""
-        path = self._log_path
+        FILE.2.csv, ... for several robots (also the plot's temporary logs)."""
+        return self._per_robot(self._log_path)
+
+    def plot_paths(self) -> list[Path]:
+        """Where each robot's --plot figure goes, named as the logs are."""
+        return self._per_robot(None if self.spec.plot is None else Path(self.spec.plot))
+
+    def _per_robot(self, path: Path | None) -> list[Path]:
         if path is None:
             return []
-        if len(self.run.robots) == 1 or self._temporary_log:
+        if len(self.run.robots) == 1:
             return [path]
         return [path.with_name(f"{path.stem}.{r.index}{path.suffix}") for r in self.run.robots]
 
@@ -290,20 +295,25 @@ class Session:
             if watch is not None:
                 watch.finish()
 
-    def write_plot(self) -> Path | None:
-        """--plot, from the run's log (after execute); PlotError says what went wrong."""
+    def write_plot(self) -> list[Path]:
+        """--plot, a figure per robot from its log (after execute): the files written
+        (plot_paths); PlotError says what went wrong."""
         if self.spec.plot is None:
-            return None
+            return []
         from matrol.plot import plot_log, read_log
 
-        out = Path(self.spec.plot)
+        written = []
         try:
-            episodes = self.vision.episodes if self.vision is not None else None
-            plot_log(read_log(self.log_paths()[0]), out, episodes)
+            for robot, log, out in zip(self.run.robots, self.log_paths(), self.plot_paths(),
+                                       strict=True):  # fmt: skip
+                episodes = robot.vision.episodes if robot.vision is not None else None
+                plot_log(read_log(log), out, episodes)
+                written.append(out)
         finally:
             if self._temporary_log:
-                self._log_path.unlink(missing_ok=True)
-        return out
+                for path in {self._log_path, *self.log_paths()}:
+                    path.unlink(missing_ok=True)
+        return written
 
     def _close_outputs(self) -> None:
         for log in self._logs:

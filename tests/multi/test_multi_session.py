@@ -64,6 +64,23 @@ def test_two_programs_report_one_entry_each_and_log_one_file_each(tmp_path):
     assert float(first_line3.split(",")[0]) > 0.2
 
 
+def test_plot_draws_a_figure_per_robot_and_leaves_no_temporary_log(tmp_path, capsys, monkeypatch):
+    import tempfile
+
+    temp = tmp_path / "tmp"
+    temp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(temp))  # where the plot's own logs go
+    left = write(tmp_path, "left.mrl", "MOVE HERE + [0 0 0.05]\n")
+    right = write(tmp_path, "right.mrl", "MOVE HERE + [0 0.05 0]\n")
+    fig = tmp_path / "fig.png"
+    assert main(["run", left, right, "--backend", "kinematic", "--plot", str(fig)]) == 0
+    err = capsys.readouterr().err
+    for i in (1, 2):
+        out = tmp_path / f"fig.{i}.png"
+        assert out.read_bytes().startswith(b"\x89PNG") and f"wrote {out}" in err
+    assert not fig.exists() and list(temp.iterdir()) == []
+
+
 def test_one_failed_program_makes_the_run_an_error_and_the_others_stopped(tmp_path, capsys):
     left = write(tmp_path, "left.mrl", "SPEED 0.05\nMOVE HERE + [0 0 0.2]\n")
     bad = write(tmp_path, "bad.mrl", "DELAY 0.2\nerror('gave up')\n")
