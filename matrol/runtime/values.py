@@ -35,9 +35,15 @@ MAX_ELEMENTS = 10_000_000
 seconds inside one tick, out of reach of --max-time and Ctrl-C."""
 
 
+ROUNDOFF = 1e-12
+"""An element of a shown vector or matrix below this in magnitude shows as 0."""
+
+
 def show_value(value: object) -> str:
     """A value as MatRoL writes it (the REPL's answers, the debugger's panes): truth as 1
-    or 0, numbers with six significant digits, vectors and matrices as [a b; c d]."""
+    or 0, numbers with six significant digits, vectors and matrices as [a b; c d], where
+    an element below ROUNDOFF is rounding left over and shows as 0 (HERE at home is
+    [0.1 0 1.2 1 0 0 0], not [... -2.77556e-17 ...])."""
     if isinstance(value, (bool, np.bool_)):
         return "1" if value else "0"
 
@@ -47,7 +53,7 @@ def show_value(value: object) -> str:
     if isinstance(value, (int, float, np.number)):
         return number(value)
     if isinstance(value, np.ndarray) and value.dtype.kind in "biuf" and value.ndim <= 2:
-        rows = np.atleast_2d(value).tolist()
+        rows = np.atleast_2d(np.where(np.abs(value) < ROUNDOFF, 0, value)).tolist()
         return "[" + "; ".join(" ".join(number(v) for v in row) for row in rows) + "]"
     return repr(value)
 

@@ -354,3 +354,16 @@ def test_csv_log_continues_through_the_brake(tmp_path):
     assert float(rows[-1][0]) > 0.31  # the brake ran after the limit
     qd_last = np.array([float(x) for x in rows[-1][10:17]])
     assert np.abs(qd_last).max() < 0.01
+
+
+def test_shown_values_leave_rounding_out_of_vectors_and_matrices():
+    """The REPL's and the debugger's answers: an element below 1e-12 of a vector or
+    matrix is rounding left over and shows as 0 (HERE at home, tool up, is exactly
+    [0.1 0 1.2 1 0 0 0] up to it); a scalar shows as it is."""
+    from matrol.runtime.values import show_value
+
+    here = np.array([0.1, 0.0, 1.2, 1.0, -0.0, -2.7755575615628914e-17, -0.0])
+    assert show_value(here) == "[0.1 0 1.2 1 0 0 0]"
+    assert show_value(np.array([[1.0, 3e-13], [-1e-12, 2.5e-7]])) == "[1 0; -1e-12 2.5e-07]"
+    assert show_value(2.7755575615628914e-17) == "2.77556e-17"
+    assert show_value(np.array([True, False])) == "[1 0]"
