@@ -11,7 +11,9 @@ REPL session) and the listing's `move 1` (FRAME 1 = [0 0 1.1 0.707 0 0.707 0], t
    toward +x. For each: the programs' outcome, the least joint-limit margin met on the
    way (deg), and whether `move 1` arrives in READY_Q's branch (the one the listing's put
    needs, docs/scene.md).
-2. The chosen candidate (CHOSEN, tool up; the backends reset to its joints):
+2. The chosen candidate (CHOSEN, tool up: pa10.xml's keyframe "home", where every
+   backend and scene starts; "shipped_home_q_deg" is that keyframe, "home_q_deg" the
+   candidate's IK, and the two agree to 0.01 deg):
    under MuJoCo the least distance from the arm and its tool to anything
    else (tables, shelf, bench, cubes) at the start of every scene, and the same programs
    in scene "default" and "empty" with the report's arm contacts; on the kinematic
@@ -56,12 +58,14 @@ PLANAR_SEED = np.array([0.0, 0.8, 0.0, -1.4, 0.0, 0.5, 0.0])
 
 
 def tutorial_programs() -> dict[str, str]:
-    """docs/tutorial.md's programs that move the arm without a camera: its ```matrol
-    blocks (the listing's excerpt, with `...`, left out) and the REPL session's inputs."""
+    """docs/tutorial.md's programs that move the arm without a camera from home: its
+    ```matrol blocks (the listing's excerpt, with `...`, and the bench programs that ask
+    for another start on their `% matrol run:` line left out) and the REPL session's
+    inputs."""
     text = (ROOT / "docs" / "tutorial.md").read_text()
     out = {}
     for k, block in enumerate(re.findall(r"```matrol\n(.*?)```", text, re.S)):
-        if "..." in block or "atks" in block:
+        if "..." in block or "atks" in block or re.search(r"^% matrol run:.*--start", block, re.M):
             continue
         out[f"tutorial_{k}"] = block
     repl = re.findall(r"^matrol> (?!:)(.*)$", text, re.M)

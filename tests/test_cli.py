@@ -302,6 +302,24 @@ def test_a_program_states_its_scene_and_the_command_line_wins():
     assert "scene" not in options()
 
 
+def test_a_stated_start_holds_on_both_backends_unless_another_scene_is_asked_for():
+    from matrol.language.parser import parse
+    from matrol.session import RunSpec
+    from matrol.session.build import backend_options
+
+    def options(backend="mujoco", **given):
+        return backend_options(RunSpec(program="p.mrl", backend=backend, **given), program)
+
+    program = parse("% matrol run: --start bench\nFRAME cube_A = [0.5 0 0.325 1 0 0 0]\n", "p.mrl")
+    assert options()["start"] == "bench" and options("kinematic") == {"start": "bench"}
+    assert options(scene="placed")["start"] == "bench"  # no scene stated: any cell
+    assert options(start="home")["start"] == "home"  # the command line wins
+    program = parse("% matrol run: --scene word --start observation\nx = 1\n", "p.mrl")
+    assert options()["start"] == "observation" and options(scene="word")["start"] == "observation"
+    assert "start" not in options(scene="default")  # it went with scene word
+    assert options("kinematic") == {"start": "observation"}
+
+
 def test_a_stated_option_that_is_not_a_scene_option_is_a_usage_error(tmp_path, capsys):
     path = write(tmp_path, "p.mrl", "% matrol run: --scene word --max-force 5\nx = 1\n")
     assert main(["run", str(path), "--sim"]) == 2

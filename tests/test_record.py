@@ -34,9 +34,11 @@ def write(tmp_path: Path, text: str = PROGRAM) -> Path:
 
 
 def run_recorded(tmp_path: Path, video: str, *extra: str) -> tuple[int, dict, Path]:
-    """Run PROGRAM with --record VIDEO; (exit code, report, video path)."""
+    """Run PROGRAM with --record VIDEO, from the bench posture (the camera looks at the
+    floor from the first frame: at home it looks up); (exit code, report, video path)."""
     out, rep = tmp_path / video, tmp_path / (video + ".json")
-    code = main(["run", str(write(tmp_path)), "--scene", "empty", "--record", str(out),
+    code = main(["run", str(write(tmp_path)), "--scene", "empty", "--start", "bench",
+                 "--record", str(out),
                  "--record-fps", str(FPS), "--record-size", f"{W}x{H}", "--report", str(rep),
                  *extra])  # fmt: skip
     return code, json.loads(rep.read_text()), out

@@ -24,7 +24,9 @@ TCP = re.compile(r"tcp = \[([-+0-9. ]+)\]")
 def repl(tmp_path):
     child = pexpect.spawn(
         sys.executable,
-        ["-m", "matrol", "repl", "--backend", "kinematic", "--history", str(tmp_path / "h")],
+        # From the bench posture: the sessions' frames are in front of the robot, tool down.
+        ["-m", "matrol", "repl", "--backend", "kinematic", "--start", "bench"]
+        + ["--history", str(tmp_path / "h")],
         encoding="utf-8",
         timeout=30,
         dimensions=(40, 120),
@@ -280,7 +282,9 @@ def test_calling_or_indexing_what_cannot_be_says_so(typed: str, message: str) ->
 def test_the_continuation_prompt_and_the_status_line(tmp_path) -> None:
     child = pexpect.spawn(
         sys.executable,
-        ["-m", "matrol", "repl", "--backend", "kinematic", "--history", str(tmp_path / "h")],
+        # From the bench posture: the sessions' frames are in front of the robot, tool down.
+        ["-m", "matrol", "repl", "--backend", "kinematic", "--start", "bench"]
+        + ["--history", str(tmp_path / "h")],
         encoding="utf-8", timeout=30, dimensions=(40, 160),
         env={"TERM": "xterm", "PATH": "/usr/bin:/bin", "HOME": str(tmp_path)},
     )  # fmt: skip

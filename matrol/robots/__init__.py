@@ -27,11 +27,11 @@ def prefer_offscreen() -> None:
 def create_backend(name: str, rate_hz: float = 1000.0, robot: str = "pa10", **options):
     """A backend by name. Heavy imports (pinocchio, mujoco) happen only here.
 
-    Both backends take `start`, where the arm starts (start_posture): "home" (the
-    model's home), a posture name the scene offers (scene.POSTURES), or a MatRoL frame
-    [x y z qw qx qy qz] (a sequence, or its text "[0.1 0 1.2 1 0 0 0]"); None: the
-    scene's own start (scene.START_Q: FRAME 1 in "default", the observation in "word"),
-    else home.
+    Both backends take `start`, where the arm starts (start_posture): None or "home"
+    (the model's home, the same on every backend and scene), a posture the model names
+    (model.postures: "bench") or the scene offers (scene.POSTURES: "frame1",
+    "observation"), or a MatRoL frame [x y z qw qx qy qz] (a sequence, or its text
+    "[0.1 0 1.2 1 0 0 0]").
 
     mujoco options: scene ("default", "placed", "empty", "word"), seed (int), cubes
     (letters, repeats allowed), poses ({cube key: [x y z qw qx qy qz]}, scene "placed"),
@@ -46,8 +46,12 @@ def create_backend(name: str, rate_hz: float = 1000.0, robot: str = "pa10", **op
         start = options.pop("start", None)
         if options:
             raise ValueError(f"the kinematic backend takes no options: {sorted(options)}")
+        from matrol.robots.scene import POSTURES
+
         model = RobotModel.load(robot)
-        q0 = start_posture(model, start, {}, "the kinematic backend")
+        # The scenes' postures are the arm's: a program that starts at one runs here too.
+        postures = {name: q for offered in POSTURES.values() for name, q in offered.items()}
+        q0 = start_posture(model, start, postures, "the kinematic backend")
         return KinematicBackend(model, rate_hz, q0=q0)
     if name == "mujoco":
         unknown = sorted(set(options) - set(MUJOCO_OPTIONS))
@@ -75,11 +79,7 @@ def create_backend(name: str, rate_hz: float = 1000.0, robot: str = "pa10", **op
             min_gap=options.get("min_gap"),
         )
         model = RobotModel.load(robot)
-        start = options.get("start")
-        if start is None and scene.start_q is not None:
-            q0 = scene.start_q  # the scene's own start (scene.START_Q)
-        else:
-            q0 = start_posture(model, start, scene.postures, f"scene {scene.name!r}")
+        q0 = start_posture(model, options.get("start"), scene.postures, f"scene {scene.name!r}")
         return MujocoBackend(
             model,
             scene,
@@ -98,7 +98,7 @@ def create_mujoco_world(rate_hz: float = 1000.0, robot: str = "pa10", **options)
     """The two-arm MuJoCo cell, scene "pair" (matrol.robots.mujoco_world.MujocoWorld), with
     create_backend's mujoco options that apply to it: seed, cubes (on arm 1's side),
     max_force, view, and start (one posture for both arms, or a list of one per arm;
-    default the scene's FRAME 1 posture). ValueError with one line for anything else."""
+    default home). ValueError with one line for anything else."""
     unknown = sorted(k for k, v in options.items() if k not in PAIR_OPTIONS and v is not None)
     if unknown:
         raise ValueError(f"scene 'pair' takes no option {', '.join(unknown)}")
@@ -122,10 +122,7 @@ def create_mujoco_world(rate_hz: float = 1000.0, robot: str = "pa10", **options)
     starts = list(start) if isinstance(start, list | tuple) and len(start) == n and all(
         s is None or isinstance(s, str | list | tuple) for s in start) else [start] * n  # fmt: skip
     model = RobotModel.load(robot)
-    q0s = [
-        scene.start_q if s is None else start_posture(model, s, scene.postures, "scene 'pair'")
-        for s in starts
-    ]
+    q0s = [start_posture(model, s, scene.postures, "scene 'pair'") for s in starts]
     max_force = options.get("max_force")
     return MujocoWorld(scene, rate_hz, max_force=DEFAULT_MAX_FORCE if max_force is None
                        else max_force, view=view, q0s=q0s, robot=robot)  # fmt: skip
@@ -174,15 +171,17 @@ def _mujoco_world(n: int, rate_hz: float, robot: str, **options):
 
 def start_posture(model, start, postures: dict, where: str):
     """The joint positions `start` names: None or "home", model.q_home; a name in
-    `postures` (a scene's, scene.POSTURES), those joints; a MatRoL frame [x y z qw qx qy
-    qz] (a sequence of 7 numbers, or its text with brackets, commas or a trailing ' as a
-    program writes it), the IK's solution from home. ValueError with one line otherwise:
+    model.postures (pa10.xml's other keyframes: "bench") or in `postures` (a scene's,
+    scene.POSTURES), those joints; a MatRoL frame [x y z qw qx qy qz] (a sequence of 7
+    numbers, or its text with brackets, commas or a trailing ' as a program writes it),
+    the IK's solution from home. ValueError with one line otherwise:
     an unknown name (the message lists what `where` offers), a frame out of reach."""
     import numpy as np
 
     if start is None:
         return model.q_home.copy()
     frame = None
+    postures = {**model.postures, **postures}
     if isinstance(start, str):
         text = start.strip()
         if text.lower() == HOME:
@@ -210,13 +209,17 @@ def start_posture(model, start, postures: dict, where: str):
         pose = frame_to_pose(frame)
     except ValueError as exc:
         raise ValueError(f"start frame {_show(frame)}: {exc}") from None
-    result = model.ik(pose)
-    if not result.ok:
+    # Solved from home and from each named posture: the solution farthest inside the joint
+    # limits wins (from home alone, a tool-down frame lands in the tool-up elbow branch).
+    results = [model.ik(pose, q0) for q0 in (model.q_home, *model.postures.values())]
+    reached = [r.q for r in results if r.ok]
+    if not reached:
+        closest = min(results, key=lambda r: r.pos_err)
         raise ValueError(
             f"start frame {_show(frame)} is out of reach (the closest pose found is "
-            f"{result.pos_err * 1000:.1f} mm and {np.degrees(result.ori_err):.1f} deg away)"
+            f"{closest.pos_err * 1000:.1f} mm and {np.degrees(closest.ori_err):.1f} deg away)"
         )
-    return result.q
+    return max(reached, key=lambda q: np.min(np.minimum(q - model.q_min, model.q_max - q)))
 
 
 def _show(frame) -> str:

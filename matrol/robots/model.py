@@ -21,7 +21,8 @@ rotation vector log(R_d R^T), both in the base frame),
 with lambda^2 growing with |e| (Levenberg-Marquardt style) and random restarts.
 
 Robot parameters besides the tree come from the MJCF too: the keyframe "home" (q_home,
-the ready posture) and <custom><numeric> entries:
+where every backend and scene starts), the other keyframes (postures, named starts such
+as "bench") and <custom><numeric> entries:
 
     qd_max     joint speed limits, rad/s, shape (n,)
     v_max      Cartesian speed of the TCP, m/s       (SPEED 1 means this)
@@ -79,6 +80,11 @@ def _read_numerics(path: Path) -> dict[str, Array]:
     }
 
 
+def _keyframe_names(path: Path) -> list[str]:
+    """The names of an MJCF file's <keyframe><key> entries."""
+    return [el.get("name") for el in ET.parse(path).getroot().iterfind("./keyframe/key")]
+
+
 class RobotModel:
     """Kinematics of one arm (pinocchio), with a per-tick cache for the controller.
 
@@ -116,6 +122,12 @@ class RobotModel:
         if HOME_KEY not in self._model.referenceConfigurations:
             raise ValueError(f"{self.mjcf_path}: no keyframe named {HOME_KEY!r}")
         self.q_home: Array = np.array(self._model.referenceConfigurations[HOME_KEY])
+        # pinocchio adds a "qpos0" of its own: the postures are the MJCF's keyframes only.
+        keys = {e.key(): np.array(e.data()) for e in self._model.referenceConfigurations}
+        self.postures: dict[str, Array] = {
+            name: keys[name] for name in _keyframe_names(self.mjcf_path) if name != HOME_KEY
+        }
+        """The model's named start postures besides home (its other keyframes: "bench")."""
 
         self._data = self._model.createData()  # the hot-path cache (update)
         self._aux = self._model.createData()  # everything else

@@ -235,9 +235,7 @@ class MujocoBackend:
         self._arm_ext = d.cfrc_ext[arm[0] : arm[-1] + 1]
         self._inv_qd_max = 1.0 / model.qd_max
         self._viewer = _Viewer(m, d) if view and not self.shared else None
-        if q0 is None:
-            q0 = model.q_home if scene.start_q is None else scene.start_q
-        self.reset(q0)
+        self.reset(model.q_home if q0 is None else q0)
 
     # --- Backend ------------------------------------------------------------------------
 

@@ -57,7 +57,7 @@ class MujocoWorld:
         d = self.mj_data = mujoco.MjData(m)
         self.bases: list[Array] = [np.array(b, dtype=float) for b in scene.bases]
         if q0s is None:
-            q0s = [scene.start_q] * len(scene.prefixes)
+            q0s = [None] * len(scene.prefixes)  # each arm at its model's home
         if len(q0s) != len(scene.prefixes):
             raise ValueError(f"{len(scene.prefixes)} arms need as many start postures")
         self.arms: list[MujocoBackend] = [

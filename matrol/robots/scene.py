@@ -111,9 +111,10 @@ READY_Q = (0.0, 0.850426, 0.0, -1.068558, 0.0, -1.352665, 0.0)
 -61.2, W1 -77.5 deg). It keeps the listing's route clear: at FRAME 2 this branch bends W1
 by 23 deg and its elbow stays high over the robot's base; the other branch (elbow toward
 the cubes) needs W1 = 135 deg at FRAME 1 (the listing fails there: benchmarks/
-bench_start.py). From the model's home (tool forward and down, TCP at x 0.58, z 0.71) the
-listing's `move 1` takes W1 past its limit; the self-motion the plan check then finds
-arrives at FRAME 1 in another posture."""
+bench_start.py). From the model's home (the tool up, the elbow in this branch) the
+listing's `move 1` is a plain straight line that arrives in this posture; from the bench
+posture (tool forward and down) it takes W1 past its limit, and the self-motion the plan
+check then finds arrives at FRAME 1 in another posture."""
 BENCH_TOP = 0.30
 """Scene "placed": a low work table, so that the tool can reach cubes from above."""
 BENCH_X = (0.30, 0.90)
@@ -156,7 +157,7 @@ The camera is 45 mm from the TCP toward the robot, at (0.56, 0, 0.769), 0.419 ab
 markers, looking straight down: the image's top is toward the robot (the slot row), its
 right is +y, a top marker is 46 px wide anywhere in it. The open fingers hide the image's
 bottom corners (the table beyond x 0.70 at |y| >= 0.19), outside the scatter region. The
-arm reaches it from home with W1 at 110.7 deg (IK)."""
+arm reaches it from the bench posture with W1 at 110.7 deg (IK)."""
 OBSERVATION_Q = (0.0, 0.309716, 0.0, 0.900495, 0.0, 1.931382, 0.0)
 """Scene "word"'s posture "observation", at OBSERVATION_FRAME (in the arm's vertical plane),
 where it starts the arm: a word program can look, and name a missing letter, before
@@ -165,11 +166,8 @@ POSTURES: dict[str, dict[str, tuple[float, ...]]] = {
     "default": {"frame1": READY_Q},
     "word": {"observation": OBSERVATION_Q},
 }
-"""Named start postures each scene offers besides the model's home (create_backend(...,
-start=NAME))."""
-START_Q = {"default": "frame1", "word": "observation"}
-"""The posture a scene starts at when no start is asked for (the others: the model's
-home)."""
+"""Named start postures each scene offers besides the model's (its home, where every scene
+starts, and pa10.xml's other keyframes: create_backend(..., start=NAME))."""
 # Scene "pair" (issue 16): two PA10s face each other across one table, 1.5 m apart. Each
 # arm's base frame is the default scene's: its front (the table) along its own -x.
 PAIR_BASES = ((-0.75, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0), (0.75, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0))
@@ -268,9 +266,6 @@ class Scene:
     """TCP position in the ft site frame."""
     postures: dict[str, Array] = field(default_factory=dict)
     """Named start postures the scene offers besides home (POSTURES), joint positions."""
-    start_q: Array | None = None
-    """Joint positions the arm starts at when no start is asked for (None: the model's
-    home)."""
     camera_in_tool: Array = field(default_factory=lambda: np.eye(4))
     """4x4 pose of the OpenCV camera frame (x right, y down, z forward) in the TCP frame."""
 
@@ -650,7 +645,6 @@ def build_scene(
         tcp_in_ft=tool["tcp"],
         camera_in_tool=tool["camera_in_tool"],
         postures={k: np.array(q) for k, q in POSTURES.get(name, {}).items()},
-        start_q=np.array(POSTURES[name][START_Q[name]]) if name in START_Q else None,
         min_gap=min_gap if name == "word" else None,
     )
 
@@ -660,9 +654,9 @@ def build_pair_scene(*, seed: int | None = 0, cubes: str | None = None) -> Scene
     (gripper, wrist force sensor, wrist camera) under its prefix (PAIR_PREFIXES), at
     PAIR_BASES, facing each other across one table; `cubes` (default PAIR_DEFAULT_CUBES)
     on arm 1's side, drawn as the default scene draws them in arm 1's base frame (seeded;
-    their poses here are in the world). Both arms start at the default scene's FRAME 1
-    posture (READY_Q) in their own base frames. ValueError with a one-line message for a
-    letter without a marker or no room."""
+    their poses here are in the world). Both arms start at home, and offer the default
+    scene's FRAME 1 posture (READY_Q, "frame1"), each in its own base frame. ValueError
+    with a one-line message for a letter without a marker or no room."""
     import mujoco
 
     letters = normalise_letters(PAIR_DEFAULT_CUBES if cubes is None else cubes)
@@ -692,7 +686,6 @@ def build_pair_scene(*, seed: int | None = 0, cubes: str | None = None) -> Scene
         tcp_in_ft=tool["tcp"],
         camera_in_tool=tool["camera_in_tool"],
         postures={k: np.array(q) for k, q in POSTURES["default"].items()},
-        start_q=np.array(READY_Q),
         prefixes=PAIR_PREFIXES,
         bases=tuple(np.array(b) for b in PAIR_BASES),
     )

@@ -576,13 +576,18 @@ def constant_expr(expr: ast.Expr) -> object:
 
 def backend_options(spec: RunSpec, program: ast.Program) -> dict:
     """create_backend's options: the spec's scene, seed, cubes, force limit, viewer and
-    start, what the program states on its `% matrol run:` line when the spec names no
-    scene (the scene, its cubes, the start: the command line wins; on mujoco only, as
-    the line describes a simulated cell), and scene "placed"'s cube poses."""
-    if spec.backend != "mujoco":  # the line states a simulated cell: not for this one
-        return {} if spec.start is None else {"start": spec.start}
-    stated = stated_scene_options(program) if spec.scene is None else {}
-    start = spec.start if spec.start is not None else stated.get("start")
+    start, and what the program states on its `% matrol run:` line (the command line
+    wins): its scene and cubes when the spec names no scene, on mujoco only (a simulated
+    cell); its start on both backends, where the arm starts being the same on every
+    backend, unless the spec names another scene than the stated one (the start went
+    with that scene); and scene "placed"'s cube poses."""
+    stated = stated_scene_options(program)
+    with_its_scene = spec.scene is None or stated.get("scene") in (None, spec.scene)
+    start = spec.start
+    if start is None and with_its_scene and spec.backend in ("kinematic", "mujoco"):
+        start = stated.get("start")
+    if spec.backend != "mujoco":
+        return {} if start is None else {"start": start}
     scene, cubes = spec.scene, spec.cubes
     if spec.scene is None:
         scene = stated.get("scene")

@@ -35,6 +35,7 @@ import pytest
 
 from matrol.language.diagnostics import MatrolError
 from matrol.language.loader import load_program
+from matrol.robots import start_posture
 from matrol.robots.kinematic import KinematicBackend
 from matrol.robots.model import RobotModel
 from matrol.runtime.runner import Run, RunOptions
@@ -180,12 +181,24 @@ def pose_close(actual: np.ndarray, expected: np.ndarray, tol: float) -> bool:
 # ---- running a case ---------------------------------------------------------------------
 
 
+def case_backend(program, scene: str | None = None):
+    """The kinematic backend, or MuJoCo's `scene`, with the arm where the program's
+    `% matrol run: --start NAME` line says (else home), as `matrol run` starts it."""
+    from matrol.robots import create_backend
+    from matrol.session.build import stated_scene_options
+
+    start = stated_scene_options(program).get("start")
+    if scene is None:
+        return KinematicBackend(_model(), q0=start_posture(_model(), start, {}, "kinematic"))
+    return create_backend("mujoco", scene=scene, start=start)
+
+
 def run_case(case: Case) -> tuple[Run | None, MatrolError | None]:
     """Load and run the case; a MatrolError at load (parse, INCLUDE, `!` Python) is
     returned instead of a Run."""
     try:
         program = load_program(case.path)
-        run = Run(program, KinematicBackend(_model()), RunOptions(max_time=case.max_time))
+        run = Run(program, case_backend(program), RunOptions(max_time=case.max_time))
     except MatrolError as exc:
         return None, exc
     run.execute()

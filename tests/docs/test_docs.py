@@ -12,7 +12,7 @@ How a page is read (the conventions, in full, are in tests/docs/docblocks.py):
   exit 0; `a && b` runs b after a succeeded.
 - a program that no command on its page runs (a snippet) is linted and run as the page
   says it was (language.md: `matrol lint FILE`, then `matrol run FILE --backend
-  kinematic --report r.json`): it must run clean unless its comments name the
+  kinematic --start bench --report r.json`): it must run clean unless its comments name the
   diagnostic it raises at that line (`% R001: ...`); what its print lines' comments
   show, and a plain block right after it, is what it prints.
 - an excerpt (a program with a `...` line) must appear, line by line, in the file the
@@ -300,6 +300,11 @@ def test_command(block, command, page_dir):
         assert ran.rc == 0, f"$ {command}\n{ran.out}"
 
 
+SNIPPET_START = {"language.md": ["--start", "bench"]}
+"""Where a page's snippets start, as the page says they ran (language.md: its frames are
+tool-down in front of the robot); elsewhere at home."""
+
+
 @pytest.mark.parametrize("block", snippets(), ids=lambda b: b.id)
 def test_snippet(block, tmp_path, monkeypatch):
     """A program no command runs: linted and run on the kinematic backend, clean unless
@@ -312,7 +317,8 @@ def test_snippet(block, tmp_path, monkeypatch):
         if other.kind == "program" and other.name and other.name != name:
             (tmp_path / other.name).write_text(other.text + "\n")
     lint = run_matrol(["lint", name])
-    ran = run_matrol(["run", name, "--backend", "kinematic", "--report", "r.json"])
+    start = SNIPPET_START.get(block.page, [])
+    ran = run_matrol(["run", name, "--backend", "kinematic", *start, "--report", "r.json"])
     raised = set()
     for line in lint.lines + ran.lines:
         m = re.match(rf"{re.escape(name)}:(\d+):\d+: (?:error|warning)\[(\w+)\]", line)

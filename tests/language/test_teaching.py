@@ -436,7 +436,7 @@ def test_unreachable_frame_whose_mirror_is_reachable():
         "prog.mrl:1:6: error[E108]: the PA10 cannot reach this frame\n"
         "  |\n"
         "1 | MOVE [0.5 0 1.0 0.707 0 0.707 0]\n"
-        "  |      ^^^^^^^^^^^^^^^^^^^^^^^^^^^ best reach misses it by 49 mm and 4.3 deg\n"
+        "  |      ^^^^^^^^^^^^^^^^^^^^^^^^^^^ best reach misses it by 53 mm and 0.0 deg\n"
         "  = hint: the mirrored frame [0.5 0 1 0.707 0 -0.707 0] is reachable: MatRoL reads "
         "[qw qx qy qz] as Matlab's quat2dcm does, the mirror image of ROS and Eigen; the "
         "rotation they mean is the conjugate [qw -qx -qy -qz]"

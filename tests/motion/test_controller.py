@@ -104,7 +104,7 @@ def test_weighted_generalised_inverse_matches_eq_3(model: RobotModel) -> None:
 
 
 def test_nullmove_turns_joint_1_with_the_tcp_fixed(model: RobotModel) -> None:
-    backend = KinematicBackend(model)
+    backend = KinematicBackend(model, q0=model.postures["bench"])  # the elbow well bent
     ctl = TaskController(model, backend.dt)
     x_d = model.tcp_pose(backend.q)
     target = backend.q[0] + 0.5
@@ -151,9 +151,10 @@ def test_limits_hold_when_the_target_is_unreachable(model: RobotModel) -> None:
 
 
 def test_joint_mode_converges_and_stops_at_the_limits(model: RobotModel) -> None:
-    backend = KinematicBackend(model)
+    bench = model.postures["bench"]
+    backend = KinematicBackend(model, q0=bench)
     ctl = TaskController(model, backend.dt)
-    q_d = 0.5 * model.q_home + 0.2
+    q_d = 0.5 * bench + 0.2
     for _ in range(1000):
         qd = ctl.compute_joint(backend.q, q_d, np.zeros(model.nq))
         assert np.all(np.abs(qd) <= model.qd_max + 1e-12)

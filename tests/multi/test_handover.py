@@ -96,4 +96,6 @@ def test_each_programs_camera_is_its_own_arms(tmp_path) -> None:
     its own base frame: 0.6-0.7 m ahead of arm 1, 0.8-0.9 m ahead of arm 2."""
     path = tmp_path / "scan.mrl"
     path.write_text(SCAN)
-    assert main(["run", str(path), str(path), "--scene", "pair", "--quiet"]) == 0
+    # Both arms at FRAME 1, from where each camera sees the table.
+    assert main(["run", str(path), str(path), "--scene", "pair", "--start", "frame1",
+                 "--quiet"]) == 0  # fmt: skip

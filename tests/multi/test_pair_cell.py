@@ -21,7 +21,7 @@ def test_each_program_sees_through_its_own_camera_in_one_world(tmp_path):
     left.write_text(LOOK)
     right.write_text(LOOK)
     film = tmp_path / "cell.gif"
-    spec = RunSpec(programs=[str(left), str(right)], scene="pair", max_time=5,
+    spec = RunSpec(programs=[str(left), str(right)], scene="pair", start="frame1", max_time=5,
                    record=str(film), record_size="64x48", record_fps=5)  # fmt: skip
     session = build_run(spec)
     world = session.world

@@ -21,7 +21,9 @@ DOWN = "0 0 1 0"  # tool z along -z
 
 
 def _run(program: str, max_time: float = 10.0, **options) -> tuple[Run, dict]:
-    backend = create_backend("mujoco", scene="placed", poses={"A": [0.8, 0.35, 0.325]}, **options)
+    backend = create_backend(
+        "mujoco", scene="placed", start="bench", poses={"A": [0.8, 0.35, 0.325]}, **options
+    )
     run = Run(parse(program, "force.mrl"), backend, RunOptions(max_time=max_time))
     run.execute()
     return run, of_run(run).to_json()

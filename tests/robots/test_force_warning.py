@@ -17,7 +17,8 @@ def _run(tmp_path, capsys, source: str, *args: str) -> tuple[dict, str]:
     path = tmp_path / "force.mrl"
     path.write_text(source)
     report = tmp_path / "r.json"
-    main(["run", str(path), "--scene", "placed", "--report", str(report), "--quiet", *args])
+    main(["run", str(path), "--scene", "placed", "--start", "bench", "--report", str(report),
+          "--quiet", *args])  # fmt: skip
     err = capsys.readouterr().err
     assert "Traceback" not in err
     return json.loads(report.read_text()), err

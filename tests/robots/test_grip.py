@@ -65,7 +65,7 @@ DEPART 0.1
 
 def run_pick(seed: int, interpolation: str = "cartesian") -> dict:
     program, cube = pick_program(seed, interpolation)
-    backend = create_backend("mujoco", scene="placed", poses={"A": cube})
+    backend = create_backend("mujoco", scene="placed", start="bench", poses={"A": cube})
     run = Run(parse(program, "pick.mrl"), backend, RunOptions(max_time=30))
     m, d = backend.mj_model, backend.mj_data
     tcp, body = m.site("tcp").id, m.body("cube_A").id

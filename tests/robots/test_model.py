@@ -63,14 +63,20 @@ def test_tool_z_is_the_approach_axis(model: RobotModel) -> None:
     np.testing.assert_allclose(R[:, 2], [1, 0, 0], atol=1e-12)
 
 
-def test_home_is_a_sensible_ready_posture(model: RobotModel) -> None:
-    q = model.q_home
-    assert np.all(q > model.q_min + 0.2) and np.all(q < model.q_max - 0.2)
-    pos, _ = model.fk(q)
+def test_home_and_bench_are_sensible_ready_postures(model: RobotModel) -> None:
+    """home: the tool straight up at [0.1 0 1.2], every joint 0.2 rad inside its limits;
+    bench: in front (x 0.5 to 0.7) at table height (z 0.6 to 1), the tool down."""
+    assert set(model.postures) == {"bench"}
+    for name, q in (("home", model.q_home), ("bench", model.postures["bench"])):
+        assert np.all(q > model.q_min + 0.2) and np.all(q < model.q_max - 0.2), name
+        # Median manipulability over the joint space is about 0.08.
+        assert model.manipulability(q) > 0.1, name
+    pos, rot = model.fk(model.q_home)
+    np.testing.assert_allclose(pos, [0.1, 0.0, 1.2], atol=1e-6)
+    np.testing.assert_allclose(rot[:, 2], [0.0, 0.0, 1.0], atol=1e-6)  # tool z up
+    pos, rot = model.fk(model.postures["bench"])
     assert 0.5 <= np.hypot(pos[0], pos[1]) <= 0.7 and pos[0] > 0.0
-    assert 0.6 <= pos[2] <= 1.0
-    # Median manipulability over the joint space is about 0.08.
-    assert model.manipulability(q) > 0.1
+    assert 0.6 <= pos[2] <= 1.0 and rot[2, 2] < -0.5  # tool z down
 
 
 def test_mjcf_carries_the_same_limits_for_mujoco(model: RobotModel, mj: mujoco.MjModel) -> None:

@@ -19,6 +19,7 @@ from matrol.robots.backend import Backend
 from matrol.robots.model import RobotModel
 from matrol.robots.mujoco_backend import FORCE_GAIN, MujocoBackend
 from matrol.runtime.runner import Run, RunOptions
+from matrol.session.build import stated_scene_options
 from matrol.session.report import of_run
 
 
@@ -27,8 +28,12 @@ def model() -> RobotModel:
     return RobotModel.load("pa10")
 
 
-def _backend(model: RobotModel, name: str = "empty", rate: float = 1000.0, **kw) -> MujocoBackend:
-    return MujocoBackend(model, sc.build_scene(name, **kw), rate)
+def _backend(
+    model: RobotModel, name: str = "empty", rate: float = 1000.0, start: str | None = None, **kw
+) -> MujocoBackend:
+    """Scene `name` with the arm at home, or at the model's posture `start` ("bench")."""
+    q0 = None if start is None else model.postures[start]
+    return MujocoBackend(model, sc.build_scene(name, **kw), rate, q0=q0)
 
 
 def _contact_wrench(b: MujocoBackend) -> np.ndarray:
@@ -112,7 +117,7 @@ def test_a_free_tool_reads_no_wrench_while_it_moves(model: RobotModel) -> None:
 def test_the_wrench_is_the_contact_force_on_the_tool(model: RobotModel) -> None:
     """Pressing a fingertip on the bench: the sensor-based wrench equals the contact
     forces summed on the tool, torque about the TCP included (off-centre contact)."""
-    b = _backend(model, "placed", poses={"A": [0.8, 0.3, 0.325]})
+    b = _backend(model, "placed", start="bench", poses={"A": [0.8, 0.3, 0.325]})
     # Tool down, tilted 20 deg about x so that one finger touches first; a held 15 N push.
     program = """SPEED 0.3
 MOVE [0.5 0 0.36 0 0 0.985 0.174]
@@ -197,7 +202,8 @@ def test_create_backend_rejects_bad_options(monkeypatch: pytest.MonkeyPatch) -> 
         create_backend("mujoco", view=True)
 
 
-PICK = """FRAME cube_A = [0.5 -0.1 0.325 1 0 0 0]
+PICK = """% matrol run: --start bench
+FRAME cube_A = [0.5 -0.1 0.325 1 0 0 0]
 FRAME 5 = [0.5 -0.1 0.325 0 0 1 0]
 APPRO 5, 0.05
 """
@@ -277,8 +283,9 @@ def test_conformance_programs_reach_their_frames_under_physics(model, path: Path
     expected = np.array([float(v) for v in _POSE.findall(text)[-1].split()])
     limit = _MAX_TIME.search(text)
     max_time = (float(limit.group(1)) if limit else 10.0) + 2.0  # physics settles later
-    backend = _backend(model)
-    run = Run(load_program(path), backend, RunOptions(max_time=max_time))
+    program = load_program(path)
+    backend = _backend(model, start=stated_scene_options(program).get("start"))
+    run = Run(program, backend, RunOptions(max_time=max_time))
     assert run.execute() == "ok", run.error
     pose = np.array(of_run(run).to_json()["final"]["tcp"])  # a frame, as the header states it
     assert np.linalg.norm(pose[:3] - expected[:3]) < 2e-3

@@ -96,7 +96,7 @@ def test_each_arm_moves_under_its_own_command_only(world: MujocoWorld) -> None:
     """The integrating servos track each arm's own commands: an arm's joints end where the
     integral of its commands puts them (within the servo's lag while one runs), whatever
     the other arm is told."""
-    world.reset([world.scene.start_q, world.scene.start_q])
+    world.reset([sc.READY_Q, sc.READY_Q])
     q0 = [arm.q.copy() for arm in world.arms]
     turn = np.array([0.2, 0.0, 0.0, 0.0, 0.0, 0.0, -0.5])
     lagged = turn * (0.2 - sc.SERVO_TAU)  # 0.2 s of it, the servo's first-order lag behind
@@ -126,7 +126,7 @@ def test_each_camera_sees_from_its_own_wrist(world: MujocoWorld) -> None:
     from matrol.vision.scan import scan_cubes
     from matrol.vision.session import BackendCamera
 
-    world.reset([world.scene.start_q, world.scene.start_q])
+    world.reset([sc.READY_Q, sc.READY_Q])
     for arm in world.arms:
         np.testing.assert_allclose(arm.model.tcp_pose(arm.q)[:3], [0.0, 0.0, 1.1], atol=1e-3)
         camera = BackendCamera(arm)
@@ -219,7 +219,7 @@ def test_start_postures_for_both_arms_or_one_each() -> None:
     for arm in w.arms:
         np.testing.assert_allclose(arm.q, home)
     w.close()
-    w = create_mujoco_world(cubes="", start=["home", None])
+    w = create_mujoco_world(cubes="", start=[None, "frame1"])
     np.testing.assert_allclose(w.arms[0].q, home)
     np.testing.assert_allclose(w.arms[1].q, sc.READY_Q)
     w.close()

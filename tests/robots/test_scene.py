@@ -268,7 +268,7 @@ def test_frame_1_sees_the_cubes_and_their_markers(seed: int) -> None:
     from matrol.robots.mujoco_backend import MujocoBackend
 
     scene = sc.build_scene("default", seed=seed, cubes="ABC")
-    backend = MujocoBackend(RobotModel.load(), scene)
+    backend = MujocoBackend(RobotModel.load(), scene, q0=scene.postures["frame1"])
     try:
         # FRAME 1 as the listing means it: tool z (the approach) along -x, tool x up.
         np.testing.assert_allclose(

@@ -260,7 +260,7 @@ def test_cubes_rest_where_they_were_put(model: RobotModel) -> None:
 
 
 def _observation_q(model: RobotModel) -> np.ndarray:
-    result = model.ik(frame_to_pose(np.array(sc.OBSERVATION_FRAME)))
+    result = model.ik(frame_to_pose(np.array(sc.OBSERVATION_FRAME)), model.postures["bench"])
     assert result.ok
     return result.q
 

@@ -14,7 +14,11 @@ from matrol.robots.model import RobotModel
 @pytest.mark.parametrize(
     ("start", "message"),
     [
-        ("observation", "no start posture 'observation' on the kinematic backend; it offers: home"),
+        (
+            "bnech",
+            "no start posture 'bnech' on the kinematic backend; it offers: home, bench, "
+            "frame1, observation, or a frame",
+        ),
         ("[3 0 1 1 0 0 0]", "start frame [3 0 1 1 0 0 0] is out of reach"),
         ("[1 2 3]", "start frame [1 2 3]: a pose is [x y z qw qx qy qz]"),
         ("[0.1 0 x 1 0 0 0]", "is not [x y z qw qx qy qz] (7 numbers)"),
@@ -30,9 +34,9 @@ def test_a_bad_start_is_one_line_value_error(start, message) -> None:
 
 
 def test_a_scene_names_its_postures_in_the_message() -> None:
-    with pytest.raises(ValueError, match="it offers: home, frame1, or a frame"):
+    with pytest.raises(ValueError, match="it offers: home, bench, frame1, or a frame"):
         create_backend("mujoco", start="observation")
-    with pytest.raises(ValueError, match="on scene 'empty'; it offers: home, or a frame"):
+    with pytest.raises(ValueError, match="on scene 'empty'; it offers: home, bench, or a frame"):
         create_backend("mujoco", scene="empty", start="frame1")
 
 
@@ -47,21 +51,48 @@ def test_home_names_and_frames() -> None:
         assert dp < 1e-4 and angle < 1e-3
 
 
-def test_mujoco_scenes_start_where_asked() -> None:
+def test_every_backend_and_scene_starts_at_home() -> None:
+    """One start posture (issue 11): pa10.xml's home, the tool up at [0.1 0 1.2], on the
+    kinematic backend and in every MuJoCo scene, both arms of "pair" included."""
+    from matrol.robots import create_mujoco_world
+
     model = RobotModel.load()
+    home = [0.1, 0.0, 1.2, 1.0, 0.0, 0.0, 0.0]
+    dp, angle = pose_error(model.tcp_pose(model.q_home), frame_to_pose(home))
+    assert dp < 1e-5 and angle < 1e-5
+    assert np.array_equal(create_backend("kinematic").q, model.q_home)
+    for scene in ("default", "placed", "empty", "word"):
+        options = {"poses": {"A": [0.5, 0.0, 0.325]}} if scene == "placed" else {}
+        backend = create_backend("mujoco", scene=scene, **options)
+        try:
+            np.testing.assert_allclose(backend.q, model.q_home, atol=1e-9, err_msg=scene)
+        finally:
+            backend.close()
+    world = create_mujoco_world()
+    try:
+        for arm in world.arms:
+            np.testing.assert_allclose(arm.q, model.q_home, atol=1e-9)
+    finally:
+        world.close()
+
+
+def test_the_named_postures_on_both_backends() -> None:
+    """bench (pa10.xml's keyframe) on every backend and scene; a scene's own postures
+    (frame1, observation) there and on the kinematic backend, which runs any program."""
+    model = RobotModel.load()
+    bench = np.array([0.0, -0.1, 0.0, 1.4, 0.0, 1.2, 0.0])
+    np.testing.assert_allclose(model.postures["bench"], bench)
+    for name, q in (("bench", bench), ("frame1", sc.READY_Q), ("observation", sc.OBSERVATION_Q)):
+        np.testing.assert_allclose(create_backend("kinematic", start=name).q, q)
     backends = {
-        "default": create_backend("mujoco"),
-        "home": create_backend("mujoco", start="home"),
         "frame1": create_backend("mujoco", start="frame1"),
+        "bench": create_backend("mujoco", scene="empty", start="bench"),
         "word": create_backend("mujoco", scene="word", start="observation"),
-        "empty": create_backend("mujoco", scene="empty"),
     }
     try:
-        np.testing.assert_allclose(backends["default"].q, sc.READY_Q)  # the scene's own
         np.testing.assert_allclose(backends["frame1"].q, sc.READY_Q)
-        np.testing.assert_allclose(backends["home"].q, model.q_home)
+        np.testing.assert_allclose(backends["bench"].q, bench)
         np.testing.assert_allclose(backends["word"].q, sc.OBSERVATION_Q)
-        np.testing.assert_allclose(backends["empty"].q, model.q_home)
     finally:
         for b in backends.values():
             b.close()

@@ -8,7 +8,8 @@ from tests.runs import session
 
 
 def test_a_refused_line_names_the_mirrored_frame_that_would_work():
-    run = session("FRAME 1 = [0.5 0 0.8 0.707 0 0.707 0]\nMOVE 1\n", "ros.mrl")
+    # From the bench posture (tool forward and down), as a ROS user's first program runs.
+    run = session("FRAME 1 = [0.5 0 0.8 0.707 0 0.707 0]\nMOVE 1\n", "ros.mrl", start="bench")
     assert run.execute() == "error"
     message = run.error.message
     assert (run.error.span.line, run.error.span.col) == (2, 1)
@@ -18,7 +19,7 @@ def test_a_refused_line_names_the_mirrored_frame_that_would_work():
         "[0.500 0.000 0.800 0.707 0.000 -0.707 0.000], and that one works" in message
     )
     assert "quat2dcm" in message
-    ok = session("FRAME 1 = [0.5 0 0.8 0.707 0 -0.707 0]\nMOVE 1\n", "mirror.mrl")
+    ok = session("FRAME 1 = [0.5 0 0.8 0.707 0 -0.707 0]\nMOVE 1\n", "mirror.mrl", start="bench")
     assert ok.execute() == "ok"  # and it does
 
 

@@ -64,10 +64,12 @@ class Trace:
         return idx
 
 
-def traced(source: str, max_time: float = 20.0, hook=None) -> Trace:
-    """Run `source` sampling the robot after every tick through a tick hook."""
-    run = Run(parse(source, "accept.mrl"), KinematicBackend(_model()), RunOptions(max_time))
-    model = run.backend.model
+def traced(source: str, max_time: float = 20.0, hook=None, start: str = "bench") -> Trace:
+    """Run `source` from the posture `start` (the frames here are in front of the robot,
+    tool forward: "bench"), sampling the robot after every tick through a tick hook."""
+    model = _model()
+    q0 = model.q_home if start == "home" else model.postures[start]
+    run = Run(parse(source, "accept.mrl"), KinematicBackend(model, q0=q0), RunOptions(max_time))
     rows: list[tuple] = []
 
     def probe(state) -> None:
@@ -120,13 +122,13 @@ def test_move_reaches_its_frame(target, interpolation):
 
 
 def test_the_listing_reaches_its_frames_by_joint_moves():
-    """The listing's own frames, FRAME 1 then FRAME 2, from home. (Straight lines from
-    home do not get there: the wrist would pass its limit, a plan-time error; the default
-    MuJoCo cell starts the arm at FRAME 1.)"""
+    """The listing's own frames, FRAME 1 then FRAME 2, from home, by joint moves (the
+    listing itself takes straight lines from home)."""
     trace = traced(
         "FRAME 1 = [0.0, 0.0, 1.1, 0.707, 0, 0.707, 0]'\n"
         "FRAME 2 = [-0.393,0.0,0.85,0.707,0,0.707,0]'\n"
-        "TRAJECTORY JOINT\nMOVE 1\nMOVE 2\np = HERE\n"
+        "TRAJECTORY JOINT\nMOVE 1\nMOVE 2\np = HERE\n",
+        start="home",
     )
     assert trace.run.status == "ok", trace.run.error
     frame_2 = np.array([-0.393, 0, 0.85, 0.707, 0, 0.707, 0])

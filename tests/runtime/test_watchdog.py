@@ -121,7 +121,7 @@ def test_a_refused_line_is_the_plan_s_error_not_the_watchdog_s(monkeypatch):
     monkeypatch.setattr(Arm, "_redundant_start", slow_search)
     s = session("MOVE [-0.6 0 0.5 0.707 0 0.707 0]\n", escape_timeout=0.2)
     assert s.execute() == "error"
-    assert s.report.error.code == "R001" and "takes joint W1 past its limit" in (
+    assert s.report.error.code == "R001" and "takes joint E1 past its limit" in (
         s.report.error.message
     )
 

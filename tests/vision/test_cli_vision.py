@@ -14,8 +14,9 @@ LISTING = Path(__file__).resolve().parents[2] / "programs" / "visual_servo.mrl"
 
 def test_listing_servo_through_the_cli(tmp_path, capsys):
     report, plot = tmp_path / "run.json", tmp_path / "fig7.png"
-    # 2.5 s simulated: the servo episode and the start of the grasp (the limit then ends it).
-    code = main(["run", str(LISTING), "--sim", "--seed", "2", "--max-time", "2.5",
+    # 4.5 s simulated: `move 1` from home (2 s), the servo episode and the start of the
+    # grasp (the limit then ends it).
+    code = main(["run", str(LISTING), "--sim", "--seed", "2", "--max-time", "4.5",
                  "--camera-noise", "1", "--report", str(report), "--plot", str(plot)])  # fmt: skip
     assert code == 1  # the time limit
     r = json.loads(report.read_text())

@@ -54,7 +54,7 @@ def _scan(frame: str = OBSERVE, cubes: dict = WORD, noise: float = 1.0, seed: in
     if key not in _RUNS:
         from matrol.robots import create_backend
 
-        backend = create_backend("mujoco", scene="placed", poses=_poses(cubes))
+        backend = create_backend("mujoco", scene="placed", start="bench", poses=_poses(cubes))
         src = SCAN.replace(OBSERVE, frame)
         run = session(src, "scan.mrl", "mujoco", robot=backend, seed=seed, camera_noise=noise)
         assert run.execute() == "ok", run.error

@@ -47,9 +47,10 @@ def wrap(a: float) -> float:
 
 
 def bench_run(source: str, cubes: list[tuple[str, np.ndarray]], *, q0=None, seed=0):
-    """`source` on the kinematic arm with a synthetic wrist camera that sees `cubes`
-    (letter, 4x4 pose); the report's ground truth is those cubes."""
-    backend = KinematicBackend(model(), 1000.0, q0=q0)
+    """`source` on the kinematic arm (at the bench posture, else `q0`) with a synthetic
+    wrist camera that sees `cubes` (letter, 4x4 pose); the report's ground truth is those
+    cubes."""
+    backend = KinematicBackend(model(), 1000.0, q0=model().postures["bench"] if q0 is None else q0)
     run = Run(parse(source, "test.mrl"), backend, RunOptions(seed=seed, max_time=30.0))
     faces = [f for letter, T in cubes for f in cube_faces(T, markers.marker_id(letter), CUBE)]
     camera = SyntheticCamera(INTRINSICS, MOUNT, run.arm.here, faces)
@@ -216,7 +217,7 @@ def test_top_grasp_lifts_the_cube_off_the_bench(pattern, near, lifted):
 
     poses = {"A": _yawed(0.50, 0.10, 30.0), "O": _yawed(0.45, -0.15, -20.0),
              "O_2": _yawed(0.62, -0.05, 10.0)}  # fmt: skip
-    backend = create_backend("mujoco", scene="placed", poses=poses)
+    backend = create_backend("mujoco", scene="placed", start="bench", poses=poses)
     src = GRASP.format(pattern=repr(pattern), near=near)
     run = session(src, "grasp.mrl", "mujoco", robot=backend, seed=0, max_time=30.0)
     status = run.execute()

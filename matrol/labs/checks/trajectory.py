@@ -27,7 +27,7 @@ from matrol.labs.cell import frame_text
 from matrol.labs.checker import LabSetup, Measured
 from matrol.motion.arm import Arm, MotionError
 
-START = "home"
+START = "bench"
 """Where the arm starts (lab.toml's [run] start): the posture the premise is checked from."""
 REGION_X = (-0.45, -0.30)
 REGION_Y = 0.35

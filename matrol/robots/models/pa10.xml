@@ -125,7 +125,11 @@
   </actuator>
 
   <keyframe>
-    <!-- Ready posture: elbow bent, tool pointing forward and down in front of the robot. -->
-    <key name="home" qpos="0 -0.1 0 1.4 0 1.2 0" ctrl="0 0 0 0 0 0 0"/>
+    <!-- home, where every backend and scene starts: tool straight up, TCP at [0.1 0 1.2],
+         the elbow toward +x as at the listing's FRAME 1 (docs/conventions.md). -->
+    <key name="home" qpos="0 1.006053 0 -1.600745 0 0.594692 0" ctrl="0 0 0 0 0 0 0"/>
+    <!-- bench: elbow up, tool forward (+x) and down, TCP at [0.5745 0 0.7122]: the start
+         of tool-down work on a low table, which a program asks for (docs/conventions.md). -->
+    <key name="bench" qpos="0 -0.1 0 1.4 0 1.2 0" ctrl="0 0 0 0 0 0 0"/>
   </keyframe>
 </mujoco>
