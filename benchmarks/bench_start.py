@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from matrol.geometry.pose import frame_to_pose, pose_to_frame
+from matrol.language.lint import lint
 from matrol.language.parser import parse
 from matrol.robots.kinematic import KinematicBackend
 from matrol.robots.model import RobotModel
@@ -59,13 +60,15 @@ PLANAR_SEED = np.array([0.0, 0.8, 0.0, -1.4, 0.0, 0.5, 0.0])
 
 def tutorial_programs() -> dict[str, str]:
     """docs/tutorial.md's programs that move the arm without a camera from home: its
-    ```matrol blocks (the listing's excerpt, with `...`, and the bench programs that ask
-    for another start on their `% matrol run:` line left out) and the REPL session's
-    inputs."""
+    ```matrol blocks (left out: the listing's excerpt, with `...`; the mistakes it shows,
+    which lint with an error; the bench programs that ask for another start on their
+    `% matrol run:` line) and the REPL session's inputs."""
     text = (ROOT / "docs" / "tutorial.md").read_text()
     out = {}
     for k, block in enumerate(re.findall(r"```matrol\n(.*?)```", text, re.S)):
         if "..." in block or "atks" in block or re.search(r"^% matrol run:.*--start", block, re.M):
+            continue
+        if any(d.severity.value == "error" for d in lint(parse(block, f"tutorial_{k}.mrl"))):
             continue
         out[f"tutorial_{k}"] = block
     repl = re.findall(r"^matrol> (?!:)(.*)$", text, re.M)
