@@ -81,6 +81,16 @@ spikes of a tap (a 2 cm/s touch peaks near 90 N for 2 ms)."""
 
 VIEW_FPS = 30.0
 
+BENCH_SCENES = ("placed", "word")
+BENCH_HINT = (
+    "the arm started at home, the tool up; a program that works tool-down on the bench "
+    "starts at the bench posture: say `% matrol run: --start bench` among its first "
+    "comments, or run it with --start bench (docs/conventions.md, where the arm starts)"
+)
+"""The hint of a protective stop in a bench scene when the arm started at home: from
+there a tool-down line reaches the bench in the other elbow branch, the forearm low, and
+presses on the bench or the cubes (docs/conventions.md, "Why a bench posture")."""
+
 
 def check_view() -> None:
     """ValueError, in words, unless MuJoCo's viewer can open a window here."""
@@ -251,6 +261,9 @@ class MujocoBackend:
             mujoco.mj_resetData(m, d)
             self.place_cubes()
         self.place(q)
+        self._on_bench_from_home = self.scene.name in BENCH_SCENES and bool(
+            np.array_equal(q, self.model.q_home)
+        )
         mujoco.mj_forward(m, d)
         self.settle_sensors()
         if not self.shared:
@@ -333,7 +346,10 @@ class MujocoBackend:
             self._viewer.sync(self.time)
         if force > self.max_force:
             self.halt()
-            raise SafetyStop(f"wrist force {force:.0f} N passed the {self.max_force:g} N limit")
+            stop = SafetyStop(f"wrist force {force:.0f} N passed the {self.max_force:g} N limit")
+            if self._on_bench_from_home:  # the trap of a tool-down program left at home
+                stop.hint = BENCH_HINT
+            raise stop
 
     def halt(self) -> None:
         """Stop at once: no more commanded motion, and the servos' references moved back to

@@ -96,3 +96,28 @@ def test_the_named_postures_on_both_backends() -> None:
     finally:
         for b in backends.values():
             b.close()
+
+
+PICK_FROM_HOME = """FRAME cube_A = [0.5 -0.2 0.325 1 0 0 0]
+FRAME 1 = [0.5 -0.2 0.325 0 0 1 0]
+SPEED 0.3
+GRIP 1
+APPRO 1, 0.1
+MOVE 1
+"""
+
+
+def test_a_bench_program_left_at_home_is_told_to_start_at_bench(tmp_path, capsys) -> None:
+    """The tutorial's pick without its `% matrol run: --start bench` line: from home the
+    tool-down line ends in a protective stop, whose hint says where such a program
+    starts; with the line, the same program runs."""
+    from matrol.cli import main
+
+    path = tmp_path / "pick.mrl"
+    path.write_text(PICK_FROM_HOME)
+    assert main(["run", str(path), "--scene", "placed", "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "error[R002]: safety stop: wrist force" in err and "Traceback" not in err
+    assert "the arm started at home, the tool up" in err and "--start bench" in err
+    path.write_text("% matrol run: --scene placed --start bench\n" + PICK_FROM_HOME)
+    assert main(["run", str(path), "--quiet"]) == 0, capsys.readouterr().err
