@@ -122,7 +122,12 @@ def written_pairs(model: RobotModel, rng, pairs: int) -> dict:
             counts["after"] += 1
             print(f"written pair {done}: still refused{' (half turn)' if half else ''}: {why[:90]}")
         else:
-            counts["run_ok"] += arrives(arm, b)
+            ok = arrives(arm, b)
+            counts["run_ok"] += ok
+            if not ok:
+                dp, angle = pose_error(arm.here(), b)
+                print(f"written pair {done}: rescued, DOES NOT ARRIVE ({dp * 1000:.1f} mm, "
+                      f"{math.degrees(angle):.2f} deg short; {str(arm.failure)[:80]})")  # fmt: skip
     return counts
 
 
