@@ -232,15 +232,23 @@ class Recorder:
             rgb[y0 : y0 + ih, x0 : x0 + iw] = small
         out = rgb if self._gif else cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR, dst=self._bgr)
         self._text(out, f"t = {b.time:.2f} s", MARGIN, MARGIN + round(14 * h / 480))
-        self._text(out, self.caption(), MARGIN, h - MARGIN)
+        line_height = round(18 * h / 480)
+        for k, text in enumerate(reversed(self.captions())):  # robot 1's line on top
+            self._text(out, text, MARGIN, h - MARGIN - k * line_height)
         return out
 
-    def caption(self) -> str:
-        """The statement running, `file:line: text`, in its own file ("" before the first)."""
-        span = self._run.interpreter.span
-        if not span.line:
-            return ""
-        return f"{span.path}:{span.line}: {self._run.program.line_text(span)}"
+    def captions(self) -> list[str]:
+        """The statement each program is running, `file:line: text` in its own file
+        ("" before its first), one line per robot; with several, each prefixed "robot N"."""
+        robots = self._run.robots
+        lines = []
+        for robot in robots:
+            span = robot.interpreter.span
+            text = f"{span.path}:{span.line}: {robot.program.line_text(span)}" if span.line else ""
+            if text and len(robots) > 1:
+                text = f"robot {robot.index} {text}"
+            lines.append(text)
+        return lines
 
     def _text(self, img: NDArray[np.uint8], text: str, x: int, y: int) -> None:
         import cv2
@@ -248,7 +256,12 @@ class Recorder:
         if not text:
             return
         font, s, t = cv2.FONT_HERSHEY_SIMPLEX, self._font_scale, self._thickness
-        cv2.putText(img, text, (x, y), font, s, (0, 0, 0), t + 2, cv2.LINE_AA)
+        # The black outline is the text itself drawn around the white, at the same
+        # thickness: OpenCV 5 sets wider glyphs for a thicker stroke (7 letters at scale
+        # 0.5: 53 px at thickness 1, 55 at 3), so a thick black pass ran out beyond the
+        # white one on a long caption.
+        for dx, dy in ((-1, -1), (1, -1), (-1, 1), (1, 1)):
+            cv2.putText(img, text, (x + dx * t, y + dy * t), font, s, (0, 0, 0), t, cv2.LINE_AA)
         cv2.putText(img, text, (x, y), font, s, (255, 255, 255), t, cv2.LINE_AA)
 
     # --- the end -------------------------------------------------------------------------

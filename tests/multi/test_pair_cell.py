@@ -28,7 +28,10 @@ def test_each_program_sees_through_its_own_camera_in_one_world(tmp_path):
     assert len(world.arms) == 2 and session.backend is world.arms[0]
     robots = session.run.robots
     assert robots[0].vision is not robots[1].vision
+    captions = set()  # --record's caption: a line per robot, each its own program's
+    session.scheduler.add_hook(lambda state: captions.add(tuple(session.recorder.captions())))
     assert session.execute() == "ok", session.report.error
+    assert (f"robot 1 {left}:2: DELAY 0.4", f"robot 2 {right}:2: DELAY 0.4") in captions
     # Each program's camera is its own arm's: the same program, at the same posture in
     # its own base, sees cube A from two sides of the table (atk_pos: the camera frame).
     for r in robots:

@@ -148,7 +148,7 @@ def test_the_record_caption_names_the_library_line(tmp_path):
                    record=str(tmp_path / "v.mp4"), record_size="160x120")  # fmt: skip
     run = build_run(spec, lint=False)
     captions = set()
-    run.scheduler.add_hook(lambda state: captions.add(run.recorder.caption()))
+    run.scheduler.add_hook(lambda state: captions.update(run.recorder.captions()))
     run.execute()  # atk_scan sees nothing on the empty cell: ok or not, the caption counts
     assert "stdlib/cubes.mrl:27: DELAY 0.2" in captions
     assert f"{tmp_path / 'p.mrl'}:4: GOSUB look" in captions
